@@ -1,0 +1,108 @@
+"""Shared definitions of the contact-geometry solvers (NumPy reference and Taichi kernels).
+
+Both implementations write the same fixed-size outputs, laid out by the index constants below, so
+that tests can compare them array by array and the dynamics kernel can reuse the layout.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from taichi_wr.errors import ConfigError
+
+#: Maximum contacts reported per wheel; further separate contacts replace the shallowest one and
+#: set the overflow flag.
+MAX_CONTACTS = 4
+#: Stand-in for +infinity inside kernels (a gap where no rail lies below the wheel point).
+BIG = 1.0e30
+
+# Per-pose outputs, last axis of ``pose_out`` (B, 5).
+P_ROLL, P_ZC, P_STATUS, P_ITER, P_RESID = range(5)
+P_NCOL = 5
+# Per-side outputs, last axis of ``side_out`` (B, 2, 4).
+S_NCONT, S_DMIN, S_OVERFLOW, S_C1 = range(4)
+S_NCOL = 4
+# Per-contact outputs, last axis of ``contact_out`` (B, 2, MAX_CONTACTS, 13).
+(
+    C_WHEEL_U,
+    C_RAIL_Q,
+    C_RAIL_Z,
+    C_X,
+    C_Y,
+    C_Z,
+    C_RADIUS,
+    C_ANGLE,
+    C_GAP,
+    C_WHEEL_CURV,
+    C_RAIL_CURV,
+    C_WHEEL_SLOPE,
+    C_INDEX,
+) = range(13)
+C_NCOL = 13
+
+#: Solver status codes (``pose_out[:, P_STATUS]``).
+STATUS_OK = 0
+STATUS_NO_BRACKET = 1
+STATUS_NOT_CONVERGED = 2
+STATUS_NO_CONTACT = 3
+STATUS_TEXT = {
+    STATUS_OK: "ok",
+    STATUS_NO_BRACKET: "no bracket for the roll iteration",
+    STATUS_NOT_CONVERGED: "roll iteration did not converge",
+    STATUS_NO_CONTACT: "no rail below a wheel",
+}
+
+#: G-law constants of the seed's eq 17 [m N^-2/3 with R in m].
+G_LAW = {"conical": (4.57e-8, -0.149), "worn": (3.68e-8, -0.115)}
+
+
+def static_penetration(wheel_load_n: float, radius_m: float, tread: str = "worn") -> float:
+    """Elastic penetration of C1 under a static wheel load (seed eq 16-17) [m].
+
+    delta_1 = G N^(2/3) with G = 4.57e-8 R^-0.149 (conical tread) or 3.68e-8 R^-0.115 (worn or
+    concave tread). The paper's 6.89e-2 mm (14 t axle, R = 0.43 m) is the worn-tread law with
+    N = 70 kN (g = 10 m/s^2).
+    """
+    if tread not in G_LAW:
+        raise ConfigError(f"tread: expected one of {sorted(G_LAW)}, got {tread!r}")
+    if not (math.isfinite(wheel_load_n) and wheel_load_n > 0):
+        raise ConfigError(f"wheel-load: expected a positive force in N, got {wheel_load_n!r}")
+    if not (math.isfinite(radius_m) and radius_m > 0):
+        raise ConfigError(f"radius: expected a positive radius in m, got {radius_m!r}")
+    coef, expo = G_LAW[tread]
+    return coef * radius_m**expo * wheel_load_n ** (2.0 / 3.0)
+
+
+@dataclass(frozen=True)
+class ContactOptions:
+    """Options of the static contact search (SI units).
+
+    Attributes:
+        eps_t: first-contact tolerance |dmin_left - dmin_right| [m] (eq 6; 1e-9 m = 1e-6 mm).
+        approach: eps_d of eq 12 [m], the elastic approach within which a further minimum of the
+            distance function counts as a contact (static: the C1 penetration of eq 16).
+        eps_s: wheel-slope difference that keeps two coplanar contacts apart (eq 19).
+        single_point: report C1 only (the paper's single-point method).
+        roll_bracket: initial roll bracket +-[rad]; widened up to 4x when it does not bracket.
+        max_iter: roll-iteration limit.
+    """
+
+    eps_t: float = 1.0e-9
+    approach: float = 6.89e-5
+    eps_s: float = 0.05
+    single_point: bool = False
+    roll_bracket: float = 0.05
+    max_iter: int = 100
+
+    def __post_init__(self):
+        positive = {"eps_t": self.eps_t, "roll_bracket": self.roll_bracket}
+        for key, value in positive.items():
+            if not (math.isfinite(value) and value > 0):
+                raise ConfigError(f"{key}: expected a positive number, got {value!r}")
+        if not (math.isfinite(self.approach) and 0 <= self.approach < 0.01):
+            raise ConfigError(f"approach: expected a penetration in [0, 0.01) m, got {self.approach!r}")
+        if not (math.isfinite(self.eps_s) and self.eps_s >= 0):
+            raise ConfigError(f"eps_s: expected a slope difference >= 0, got {self.eps_s!r}")
+        if not (1 <= int(self.max_iter) <= 10_000):
+            raise ConfigError(f"max_iter: expected 1..10000, got {self.max_iter!r}")

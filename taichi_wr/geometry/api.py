@@ -1,0 +1,329 @@
+"""Public entry point of the static contact geometry: :func:`solve_static` and its result."""
+
+from __future__ import annotations
+
+import csv
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from taichi_wr import _runtime
+from taichi_wr.errors import ConfigError
+from taichi_wr.geometry._common import (
+    BIG,
+    C_ANGLE,
+    C_GAP,
+    C_INDEX,
+    C_NCOL,
+    C_RADIUS,
+    C_RAIL_CURV,
+    C_RAIL_Q,
+    C_RAIL_Z,
+    C_WHEEL_CURV,
+    C_WHEEL_SLOPE,
+    C_WHEEL_U,
+    C_X,
+    C_Y,
+    C_Z,
+    MAX_CONTACTS,
+    P_ITER,
+    P_NCOL,
+    P_RESID,
+    P_ROLL,
+    P_STATUS,
+    P_ZC,
+    S_C1,
+    S_DMIN,
+    S_NCOL,
+    S_NCONT,
+    S_OVERFLOW,
+    STATUS_OK,
+    STATUS_TEXT,
+    ContactOptions,
+)
+from taichi_wr.layout import SIDE_NAMES, ContactModel
+
+#: CSV columns of the static geometry output (a contract: other tools read these names).
+CSV_COLUMNS = (
+    "pose",
+    "y_mm",
+    "yaw_mrad",
+    "roll_rad",
+    "dz_mm",
+    "side",
+    "n_contacts",
+    "contact",
+    "wheel_y_mm",
+    "rail_y_mm",
+    "rolling_radius_mm",
+    "contact_angle_rad",
+    "gap_mm",
+)
+
+_CONTACT_FIELDS = {
+    "wheel_u": C_WHEEL_U,
+    "rail_q": C_RAIL_Q,
+    "rail_z": C_RAIL_Z,
+    "x": C_X,
+    "y": C_Y,
+    "z": C_Z,
+    "rolling_radius": C_RADIUS,
+    "contact_angle": C_ANGLE,
+    "gap": C_GAP,
+    "wheel_curvature": C_WHEEL_CURV,
+    "rail_curvature": C_RAIL_CURV,
+    "wheel_slope": C_WHEEL_SLOPE,
+    "point_index": C_INDEX,
+}
+
+
+@dataclass
+class StaticContactResult:
+    """Rigid contact geometry of B wheelset poses (SI units; side axis 0 = left, 1 = right).
+
+    Attributes:
+        y: (B,) lateral displacement [m], left positive. yaw: (B,) [rad], counter-clockwise from above.
+        roll: (B,) roll angle [rad], right-hand about +x (left wheel up is positive).
+        dz: (B,) wheelset-centre height above the track plane minus the mean nominal radius [m].
+        status: (B,) solver status (0 ok; see ``STATUS_TEXT``). iterations: (B,) roll iterations.
+        residual: (B,) final |dmin_left - dmin_right| [m].
+        n_contacts: (B, 2) contacts per wheel. overflow: (B, 2) more than MAX_CONTACTS were found.
+        c1: (B, 2) slot of the first (deepest) contact. dmin: (B, 2) minimum distance at the
+            nominal centre height [m].
+        contact: dict of (B, 2, MAX_CONTACTS) arrays (see ``_CONTACT_FIELDS``): wheel_u [m]
+            (canonical wheel coordinate), rail_q [m] (outward distance from the track centre),
+            rail_z, x, y, z [m] (track frame), rolling_radius [m], contact_angle [rad], gap [m],
+            wheel_curvature, rail_curvature [1/m], wheel_slope [-], point_index.
+        valid: (B, 2, MAX_CONTACTS) which contact slots hold a contact.
+        distance, distance_y: optional (B, 2, n) gap of every wheel point relative to dmin [m]
+            (+inf where no rail lies below it) and its track y [m].
+    """
+
+    model: ContactModel = field(repr=False)
+    y: np.ndarray
+    yaw: np.ndarray
+    roll: np.ndarray
+    dz: np.ndarray
+    status: np.ndarray
+    iterations: np.ndarray
+    residual: np.ndarray
+    n_contacts: np.ndarray
+    overflow: np.ndarray
+    c1: np.ndarray
+    dmin: np.ndarray
+    contact: dict
+    valid: np.ndarray
+    distance: np.ndarray | None = None
+    distance_y: np.ndarray | None = None
+
+    @property
+    def n_poses(self) -> int:
+        return len(self.y)
+
+    def c1_field(self, name: str) -> np.ndarray:
+        """(B, 2) value of a contact field at C1 of each wheel (0 where the wheel has no contact)."""
+        slot = np.clip(self.c1, 0, MAX_CONTACTS - 1)
+        vals = np.take_along_axis(self.contact[name], slot[..., None], axis=2)[..., 0]
+        return np.where(self.c1 >= 0, vals, 0.0)
+
+    @property
+    def delta_r(self) -> np.ndarray:
+        """(B,) rolling radius difference r_left - r_right at C1 [m]."""
+        r = self.c1_field("rolling_radius")
+        return r[:, 0] - r[:, 1]
+
+    def distance_slope(self) -> np.ndarray:
+        """(B, 2, n) f' = d(gap)/dy of the distance function by central differences (eq 9)."""
+        if self.distance is None:
+            raise ConfigError("distance: solve_static(..., return_distance=True) is needed for f'")
+        g = np.where(np.isfinite(self.distance), self.distance, np.nan)
+        with np.errstate(invalid="ignore"):
+            slope = np.gradient(g, axis=2) / np.gradient(self.distance_y, axis=2)
+        return np.where(np.isfinite(slope), slope, 0.0)
+
+    def wheel_lateral_mm(self) -> np.ndarray:
+        """(B, 2, MAX_CONTACTS) contact position in each wheel file's own lateral coordinate [mm]."""
+        out = np.zeros_like(self.contact["wheel_u"])
+        for k in range(2):
+            out[:, k] = self.model.wheel_lateral_mm(k, self.contact["wheel_u"][:, k])
+        return np.where(self.valid, out, 0.0)
+
+    def rail_lateral_mm(self) -> np.ndarray:
+        """(B, 2, MAX_CONTACTS) contact position in each rail file's own lateral coordinate [mm]."""
+        out = np.zeros_like(self.contact["rail_q"])
+        for k in range(2):
+            out[:, k] = self.model.rail_lateral_mm(k, self.contact["rail_q"][:, k], self.contact["rail_z"][:, k])
+        return np.where(self.valid, out, 0.0)
+
+    def rows(self):
+        """Yield one dict per (pose, side, contact) with the :data:`CSV_COLUMNS` keys (units in names).
+
+        A wheel without contact (status "no rail below a wheel") gets one row with n_contacts = 0
+        and empty contact fields.
+        """
+        wy, ry = self.wheel_lateral_mm(), self.rail_lateral_mm()
+        for b in range(self.n_poses):
+            base = {
+                "pose": b,
+                "y_mm": f"{self.y[b] * 1e3:.6f}",
+                "yaw_mrad": f"{self.yaw[b] * 1e3:.6f}",
+                "roll_rad": f"{self.roll[b]:.9e}",
+                "dz_mm": f"{self.dz[b] * 1e3:.6f}",
+            }
+            for k in range(2):
+                nc = int(self.n_contacts[b, k])
+                if nc == 0:
+                    yield {**base, "side": SIDE_NAMES[k], "n_contacts": 0, "contact": "", "wheel_y_mm": "",
+                           "rail_y_mm": "", "rolling_radius_mm": "", "contact_angle_rad": "", "gap_mm": ""}
+                for c in range(nc):
+                    yield {
+                        **base,
+                        "side": SIDE_NAMES[k],
+                        "n_contacts": nc,
+                        "contact": c,
+                        "wheel_y_mm": f"{wy[b, k, c]:.6f}",
+                        "rail_y_mm": f"{ry[b, k, c]:.6f}",
+                        "rolling_radius_mm": f"{self.contact['rolling_radius'][b, k, c] * 1e3:.6f}",
+                        "contact_angle_rad": f"{self.contact['contact_angle'][b, k, c]:.9f}",
+                        "gap_mm": f"{self.contact['gap'][b, k, c] * 1e3:.9f}",
+                    }
+
+    def write_csv(self, path) -> Path:
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with path.open("w", newline="") as fh:
+            writer = csv.DictWriter(fh, fieldnames=CSV_COLUMNS)
+            writer.writeheader()
+            writer.writerows(self.rows())
+        return path
+
+    def status_summary(self) -> dict:
+        """{status text: count} over all poses."""
+        codes, counts = np.unique(self.status, return_counts=True)
+        return {STATUS_TEXT.get(int(c), str(c)): int(n) for c, n in zip(codes, counts)}
+
+
+def _as_pose_arrays(y, yaw):
+    y = np.atleast_1d(np.asarray(y, dtype=np.float64))
+    yaw = np.atleast_1d(np.asarray(yaw, dtype=np.float64))
+    if yaw.size == 1 and y.size > 1:
+        yaw = np.full_like(y, yaw.item())
+    if y.shape != yaw.shape or y.ndim != 1:
+        raise ConfigError(f"poses: y and yaw must be 1-D arrays of equal length, got {y.shape} and {yaw.shape}")
+    if y.size == 0:
+        raise ConfigError("poses: at least one pose is needed")
+    if not (np.all(np.isfinite(y)) and np.all(np.isfinite(yaw))):
+        raise ConfigError("poses: y and yaw must be finite numbers")
+    if np.any(np.abs(y) > 0.1):
+        raise ConfigError("poses: |y| must be below 100 mm (lateral displacement is given in metres)")
+    if np.any(np.abs(yaw) > 0.2):
+        raise ConfigError("poses: |yaw| must be below 0.2 rad (200 mrad)")
+    return np.ascontiguousarray(y), np.ascontiguousarray(yaw)
+
+
+def solve_static_taichi(model: ContactModel, y, yaw, options: ContactOptions, *, return_distance=False) -> dict:
+    """Run :func:`kernel_static_contact` (one launch for all poses); same dict as the reference."""
+    _runtime.ensure_initialized()
+    from taichi_wr.geometry._kernels import kernel_static_contact  # noqa: PLC0415 - after ti.init
+
+    nb = len(y)
+    n = model.n_points
+    pose = np.zeros((nb, P_NCOL))
+    side = np.zeros((nb, 2, S_NCOL))
+    contact = np.zeros((nb, 2, MAX_CONTACTS, C_NCOL))
+    dshape = (nb, 2, n) if return_distance else (1, 1, 1)
+    dist = np.zeros(dshape)
+    dist_y = np.zeros(dshape)
+    approach = np.atleast_1d(np.asarray(options.approach, dtype=np.float64))
+    kernel_static_contact(
+        np.ascontiguousarray(model.wheel),
+        np.ascontiguousarray(model.rail),
+        np.ascontiguousarray(model.rail_grid),
+        float(model.layout.r0_mean),
+        float(options.eps_t),
+        float(options.eps_s),
+        float(options.roll_bracket),
+        int(options.max_iter),
+        int(bool(options.single_point)),
+        int(bool(return_distance)),
+        y,
+        yaw,
+        approach,
+        pose,
+        side,
+        contact,
+        dist,
+        dist_y,
+    )
+    out = {"pose": pose, "side": side, "contact": contact}
+    if return_distance:
+        out["distance"] = dist
+        out["distance_y"] = dist_y
+    return out
+
+
+def solve_static(
+    model: ContactModel,
+    y,
+    yaw,
+    options: ContactOptions | None = None,
+    *,
+    backend: str = "taichi",
+    return_distance: bool = False,
+) -> StaticContactResult:
+    """Rigid multi-point contact geometry for B poses (method.md sections 3-6).
+
+    Args:
+        model: from :func:`taichi_wr.layout.build_contact_model`.
+        y: (B,) lateral displacements [m] (left positive). yaw: (B,) or scalar yaw [rad].
+        options: :class:`ContactOptions` (defaults: eps_t 1e-9 m, approach 6.89e-5 m, eps_s 0.05).
+        backend: "taichi" (one kernel launch) or "numpy" (the reference implementation).
+        return_distance: also return the distance function of every wheel point.
+    """
+    options = options or ContactOptions()
+    y, yaw = _as_pose_arrays(y, yaw)
+    if model.wheel.shape[0] not in (1, len(y)):
+        raise ConfigError(f"model: {model.wheel.shape[0]} profile sets cannot be broadcast over {len(y)} poses")
+    if backend == "taichi":
+        raw = solve_static_taichi(model, y, yaw, options, return_distance=return_distance)
+    elif backend == "numpy":
+        from taichi_wr.geometry.reference import solve_static_numpy  # noqa: PLC0415
+
+        raw = solve_static_numpy(model, y, yaw, options, return_distance=return_distance)
+    else:
+        raise ConfigError(f"backend: expected 'taichi' or 'numpy', got {backend!r}")
+    return result_from_raw(model, y, yaw, raw)
+
+
+def result_from_raw(model, y, yaw, raw) -> StaticContactResult:
+    pose, side, contact = raw["pose"], raw["side"], raw["contact"]
+    n_contacts = side[:, :, S_NCONT].astype(np.int64)
+    valid = np.arange(MAX_CONTACTS)[None, None, :] < n_contacts[:, :, None]
+    fields = {name: np.where(valid, contact[..., col], 0.0) for name, col in _CONTACT_FIELDS.items()}
+    distance = raw.get("distance")
+    if distance is not None:
+        distance = np.where(distance >= 0.5 * BIG, np.inf, distance)
+    return StaticContactResult(
+        model=model,
+        y=y,
+        yaw=yaw,
+        roll=pose[:, P_ROLL],
+        dz=pose[:, P_ZC] - model.layout.r0_mean,
+        status=pose[:, P_STATUS].astype(np.int64),
+        iterations=pose[:, P_ITER].astype(np.int64),
+        residual=pose[:, P_RESID],
+        n_contacts=n_contacts,
+        overflow=side[:, :, S_OVERFLOW] > 0.5,
+        c1=side[:, :, S_C1].astype(np.int64),
+        dmin=side[:, :, S_DMIN],
+        contact=fields,
+        valid=valid,
+        distance=distance,
+        distance_y=raw.get("distance_y"),
+    )
+
+
+def ok_fraction(result: StaticContactResult) -> float:
+    """Fraction of poses whose roll iteration converged."""
+    return float(np.mean(result.status == STATUS_OK))

@@ -1,0 +1,411 @@
+"""Plain NumPy reference implementation of the static multi-point contact search.
+
+Same algorithm, same outputs as the Taichi kernel in :mod:`taichi_wr.geometry._kernels`; the
+tests compare the two. Vectorised over poses and wheel points (chunked over poses to bound memory);
+the multi-point clustering loops in Python over the few minima of each distance function.
+
+Steps per pose (method.md sections 3-5):
+1. tracing line of every wheel point at roll theta and yaw psi (eq 3-5, our frame, y left z up);
+2. distance function dz_i = z_wheel - z_rail below it (eq 8); no rail below -> +inf (BIG);
+3. dmin per side, refined by a parabola through the discrete minimum and its neighbours;
+4. Illinois (modified regula falsi) on theta until |dmin_l - dmin_r| <= eps_t (eq 6), with a
+   bisection step whenever the bracket fails to halve in three steps;
+5. per side: local minima with gap <= approach (eq 11-12), clustered by eq 18 (the hump between
+   two candidates must stay out of contact after the approach) or eq 19 (wheel slopes differ by
+   at least eps_s), each cluster represented by its deepest minimum.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from taichi_wr.geometry._common import (
+    BIG,
+    C_ANGLE,
+    C_GAP,
+    C_INDEX,
+    C_NCOL,
+    C_RADIUS,
+    C_RAIL_CURV,
+    C_RAIL_Q,
+    C_RAIL_Z,
+    C_WHEEL_CURV,
+    C_WHEEL_SLOPE,
+    C_WHEEL_U,
+    C_X,
+    C_Y,
+    C_Z,
+    MAX_CONTACTS,
+    P_ITER,
+    P_NCOL,
+    P_RESID,
+    P_ROLL,
+    P_STATUS,
+    P_ZC,
+    S_C1,
+    S_DMIN,
+    S_NCOL,
+    S_NCONT,
+    S_OVERFLOW,
+    STATUS_NO_BRACKET,
+    STATUS_NO_CONTACT,
+    STATUS_NOT_CONVERGED,
+    STATUS_OK,
+)
+from taichi_wr.layout import (
+    GRID_DQ,
+    GRID_N,
+    GRID_Q0,
+    RAIL_CURV,
+    RAIL_DZDQ,
+    RAIL_Z,
+    SIDE_SIGNS,
+    WHEEL_CURV,
+    WHEEL_ETA,
+    WHEEL_R,
+    WHEEL_SLOPE,
+    WHEEL_TAND,
+    WHEEL_U,
+)
+
+
+def tracing_line(eta, radius, tan_delta, roll, yaw):
+    """Candidate contact points of wheel points relative to the wheelset centre (eq 3-5).
+
+    Args:
+        eta, radius, tan_delta: wheel points (any broadcastable shape): lateral position along the
+            axle [m], radius [m], dR/d eta.
+        roll, yaw: wheelset roll theta and yaw psi [rad], broadcastable.
+
+    Returns:
+        (px, py, pz, valid): track-aligned offsets [m] of the lowest point of each wheel circle
+        whose normal is perpendicular to the track x axis; valid is False where no such point
+        exists (steep flank at large yaw: the square-root argument is negative).
+    """
+    lx = -np.cos(roll) * np.sin(yaw)
+    ly = np.cos(roll) * np.cos(yaw)
+    lz = np.sin(roll)
+    s2 = ly * ly + lz * lz
+    arg = s2 - tan_delta * tan_delta * lx * lx
+    valid = arg >= 0.0
+    a0 = eta - radius * tan_delta * lx * lx / s2
+    b0 = radius * np.sqrt(np.where(valid, arg, 0.0)) / s2
+    px = lx * (eta + radius * tan_delta)
+    py = ly * a0 + lz * b0
+    pz = lz * a0 - ly * b0
+    return px, py, pz, valid
+
+
+def rail_lookup(table, grid, q):
+    """Cubic Hermite interpolation of a rail table at outward positions q.
+
+    Args:
+        table: (nt, 3) [z, dz/dq, curvature]; grid: (3,) [q0, dq, n_valid]; q: any shape [m].
+
+    Returns:
+        (z, dzdq, curvature, valid) with valid False outside the tabulated extent.
+    """
+    q0, dq, nv = grid[GRID_Q0], grid[GRID_DQ], int(grid[GRID_N])
+    s = (q - q0) / dq
+    valid = (s >= 0.0) & (s <= nv - 1)
+    j = np.clip(np.floor(s), 0, nv - 2).astype(np.int64)
+    t = np.where(valid, s - j, 0.0)
+    z0, z1 = table[j, RAIL_Z], table[j + 1, RAIL_Z]
+    m0, m1 = table[j, RAIL_DZDQ] * dq, table[j + 1, RAIL_DZDQ] * dq
+    t2, t3 = t * t, t * t * t
+    z = (2 * t3 - 3 * t2 + 1) * z0 + (t3 - 2 * t2 + t) * m0 + (-2 * t3 + 3 * t2) * z1 + (t3 - t2) * m1
+    dz = ((6 * t2 - 6 * t) * z0 + (3 * t2 - 4 * t + 1) * m0 + (-6 * t2 + 6 * t) * z1 + (3 * t2 - 2 * t) * m1) / dq
+    curv = (1 - t) * table[j, RAIL_CURV] + t * table[j + 1, RAIL_CURV]
+    return z, dz, curv, valid
+
+
+def distance_function(wheel, table, grid, sign, y, zc, roll, yaw, rail_dy=0.0, rail_dz=0.0):
+    """dz_i for every wheel point of one side at the given poses.
+
+    Args:
+        wheel: (n, 6) wheel table of the side; table, grid: its rail table and grid; sign: +1 left,
+            -1 right; y, zc, roll, yaw: (B,) wheelset lateral position, centre height [m], roll and
+            yaw [rad]; rail_dy, rail_dz: rail lateral/vertical displacement [m], (B,) or scalar.
+
+    Returns:
+        (dz, y_track) both (B, n); dz = BIG where the point has no rail below it.
+    """
+    y, zc, roll, yaw = (np.asarray(a, dtype=np.float64)[:, None] for a in (y, zc, roll, yaw))
+    rail_dy = np.asarray(rail_dy, dtype=np.float64).reshape(-1, 1) if np.ndim(rail_dy) else rail_dy
+    rail_dz = np.asarray(rail_dz, dtype=np.float64).reshape(-1, 1) if np.ndim(rail_dz) else rail_dz
+    px, py, pz, ok = tracing_line(wheel[:, WHEEL_ETA], wheel[:, WHEEL_R], wheel[:, WHEEL_TAND], roll, yaw)
+    yt = y + py
+    zr, _, _, inside = rail_lookup(table, grid, sign * (yt - rail_dy))
+    dz = np.where(ok & inside, zc + pz - (zr + rail_dz), BIG)
+    return dz, yt
+
+
+def refined_minimum(dz):
+    """Discrete minimum of each row, refined by a parabola through it and its neighbours.
+
+    Args:
+        dz: (B, n). Returns (dmin (B,), index (B,), t (B,)) with t in [-0.5, 0.5] the fractional
+        offset of the parabola's vertex from the discrete minimum.
+    """
+    b = np.arange(dz.shape[0])
+    i = np.argmin(dz, axis=1)
+    d0 = dz[b, i]
+    n = dz.shape[1]
+    im, ip = np.maximum(i - 1, 0), np.minimum(i + 1, n - 1)
+    d1, d2 = dz[b, im], dz[b, ip]
+    den = d1 - 2.0 * d0 + d2
+    ok = (i > 0) & (i < n - 1) & (d1 < BIG) & (d2 < BIG) & (den > 0.0)
+    den_safe = np.where(ok, den, 1.0)
+    t = np.where(ok, 0.5 * (d1 - d2) / den_safe, 0.0)
+    dmin = np.where(ok, d0 - 0.125 * (d1 - d2) ** 2 / den_safe, d0)
+    return dmin, i, t
+
+
+class _Side:
+    """One side's model data for the pose chunk (profile set p)."""
+
+    def __init__(self, model, p, k):
+        self.wheel = model.wheel[p, k]
+        self.table = model.rail[p, k]
+        self.grid = model.rail_grid[p, k]
+        self.sign = SIDE_SIGNS[k]
+
+
+def _dmins(sides, y, zc, roll, yaw):
+    out = []
+    for side in sides:
+        dz, _ = distance_function(side.wheel, side.table, side.grid, side.sign, y, zc, roll, yaw)
+        out.append(refined_minimum(dz)[0])
+    return out
+
+
+def solve_roll(model, p, y, yaw, options):
+    """Roll iteration (eq 6-7) for poses sharing profile set p. Returns dict of (B,) arrays."""
+    sides = [_Side(model, p, 0), _Side(model, p, 1)]
+    nb = len(y)
+    zc0 = np.full(nb, model.layout.r0_mean)
+    status = np.full(nb, STATUS_OK, dtype=np.int64)
+    lo = np.full(nb, -options.roll_bracket)
+    hi = np.full(nb, options.roll_bracket)
+
+    def f(theta, idx=slice(None)):
+        dl, dr = _dmins(sides, y[idx], zc0[idx], theta, yaw[idx])
+        return dl - dr, dl, dr
+
+    f_lo, dl_lo, dr_lo = f(lo)
+    f_hi, dl_hi, dr_hi = f(hi)
+    for _ in range(2):  # widen the bracket: 0.05 -> 0.1 -> 0.2 rad
+        bad = ~((f_lo <= 0) & (f_hi >= 0))
+        if not bad.any():
+            break
+        lo = np.where(bad, 2 * lo, lo)
+        hi = np.where(bad, 2 * hi, hi)
+        f_lo, dl_lo, dr_lo = f(lo)
+        f_hi, dl_hi, dr_hi = f(hi)
+    no_contact = ((dl_lo >= BIG) & (dl_hi >= BIG)) | ((dr_lo >= BIG) & (dr_hi >= BIG))
+    bracketed = (f_lo <= 0) & (f_hi >= 0)
+    status[~bracketed] = STATUS_NO_BRACKET
+    status[no_contact] = STATUS_NO_CONTACT
+
+    theta = np.where(np.abs(f_lo) <= np.abs(f_hi), lo, hi)
+    resid = np.minimum(np.abs(f_lo), np.abs(f_hi))
+    done = ~bracketed | (resid <= options.eps_t)
+    iters = np.zeros(nb, dtype=np.int64)
+    last_side = np.zeros(nb, dtype=np.int64)
+    width_ref = hi - lo
+    for it in range(options.max_iter):
+        active = ~done
+        if not active.any():
+            break
+        iters[active] += 1
+        denom = f_hi - f_lo
+        safe = np.abs(denom) > 0
+        cand = np.where(safe, (lo * f_hi - hi * f_lo) / np.where(safe, denom, 1.0), 0.5 * (lo + hi))
+        bisect = ~safe | ~(cand > lo) | ~(cand < hi) | (np.abs(f_lo) >= BIG * 0.5) | (np.abs(f_hi) >= BIG * 0.5)
+        if it % 3 == 2:
+            bisect |= (hi - lo) > 0.5 * width_ref
+            width_ref = np.where(active, hi - lo, width_ref)
+        th = np.where(bisect, 0.5 * (lo + hi), cand)
+        # Evaluate only the poses still iterating (the others keep a placeholder value).
+        fv = np.zeros(nb)
+        fv[active], _, _ = f(th[active], active)
+        theta = np.where(active, th, theta)
+        resid = np.where(active, np.abs(fv), resid)
+        conv = active & (np.abs(fv) <= options.eps_t)
+        go_hi = active & ~conv & (fv > 0)
+        go_lo = active & ~conv & (fv <= 0)
+        # Illinois: halve the retained end's value when the same end is kept twice in a row.
+        f_lo = np.where(go_hi & (last_side == 1) & ~bisect, 0.5 * f_lo, f_lo)
+        f_hi = np.where(go_lo & (last_side == -1) & ~bisect, 0.5 * f_hi, f_hi)
+        hi = np.where(go_hi, th, hi)
+        f_hi = np.where(go_hi, fv, f_hi)
+        lo = np.where(go_lo, th, lo)
+        f_lo = np.where(go_lo, fv, f_lo)
+        last_side = np.where(go_hi, 1, np.where(go_lo, -1, last_side))
+        tiny = active & ~conv & ((hi - lo) <= 1e-15)
+        done = done | conv | tiny
+    status[(status == STATUS_OK) & (resid > options.eps_t)] = STATUS_NOT_CONVERGED
+    dl, dr = _dmins(sides, y, zc0, theta, yaw)
+    zc = zc0 - 0.5 * (dl + dr)
+    return {"roll": theta, "zc0": zc0, "zc": zc, "dmin": (dl, dr), "status": status, "iter": iters, "resid": resid}
+
+
+def contact_properties(side, i, t, y, zc_final, roll, yaw):
+    """All per-contact outputs at fractional wheel-point index i + t (one pose), as a (13,) row."""
+    n = side.wheel.shape[0]
+    j = min(max(i + (1 if t >= 0 else -1), 0), n - 1)
+    w = abs(t)
+    wp = (1 - w) * side.wheel[i] + w * side.wheel[j]
+    px, py, pz, _ = tracing_line(wp[WHEEL_ETA], wp[WHEEL_R], wp[WHEEL_TAND], roll, yaw)
+    yt = y + py
+    q = side.sign * yt
+    zr, dzdq, rcurv, _ = rail_lookup(side.table, side.grid, np.asarray(q))
+    row = np.zeros(C_NCOL)
+    row[C_WHEEL_U] = wp[WHEEL_U]
+    row[C_RAIL_Q] = q
+    row[C_RAIL_Z] = zr
+    row[C_X] = px
+    row[C_Y] = yt
+    row[C_Z] = zc_final + pz
+    row[C_RADIUS] = wp[WHEEL_R]
+    row[C_ANGLE] = np.arctan(side.sign * dzdq)
+    row[C_WHEEL_CURV] = wp[WHEEL_CURV]
+    row[C_RAIL_CURV] = rcurv
+    row[C_WHEEL_SLOPE] = wp[WHEEL_SLOPE]
+    row[C_INDEX] = i + t
+    return row
+
+
+def _local_min_refine(g, i):
+    """Parabolic refinement (t, refined gap) of a local minimum at index i of the gap array g."""
+    n = len(g)
+    if 0 < i < n - 1 and g[i - 1] < BIG and g[i + 1] < BIG:
+        d1, d0, d2 = g[i - 1], g[i], g[i + 1]
+        den = d1 - 2 * d0 + d2
+        if den > 0:
+            return 0.5 * (d1 - d2) / den, d0 - 0.125 * (d1 - d2) ** 2 / den
+    return 0.0, g[i]
+
+
+def detect_contacts(side, gap, y, zc_final, roll, yaw, options):
+    """Multi-point criteria (eq 11-19) on one side's gap array (n,). Returns (rows, overflow)."""
+    n = len(gap)
+    left_ok = np.ones(n, dtype=bool)
+    left_ok[1:] = gap[1:] <= gap[:-1]
+    right_ok = np.ones(n, dtype=bool)
+    right_ok[:-1] = gap[:-1] < gap[1:]
+    minima = np.flatnonzero(left_ok & right_ok & (gap < BIG))
+    clusters = []  # [index, t, refined gap, slope]
+    overflow = False
+    current = None
+    prev_gap = 0.0
+    last = -1
+    for i in minima:
+        t, gref = _local_min_refine(gap, i)
+        if gref > options.approach:
+            continue
+        slope = (1 - abs(t)) * side.wheel[i, WHEEL_SLOPE] + abs(t) * side.wheel[
+            min(max(i + (1 if t >= 0 else -1), 0), n - 1), WHEEL_SLOPE
+        ]
+        if current is None:
+            current = [i, t, gref, slope]
+        else:
+            hump = gap[last + 1 : i].max() if i > last + 1 else -BIG
+            pen_prev = options.approach - prev_gap
+            pen_new = options.approach - gref
+            sep18 = hump > prev_gap + pen_prev and hump > gref + pen_new
+            sep19 = abs(slope - current[3]) >= options.eps_s
+            if sep18 or sep19:
+                overflow |= _close(clusters, current)
+                current = [i, t, gref, slope]
+            elif gref < current[2]:
+                current = [i, t, gref, slope]
+        prev_gap = gref
+        last = i
+    if current is not None:
+        overflow |= _close(clusters, current)
+    rows = [contact_properties(side, c[0], c[1], y, zc_final, roll, yaw) for c in clusters]
+    for row, c in zip(rows, clusters):
+        row[C_GAP] = c[2]
+    return rows, overflow
+
+
+def _close(clusters, cluster):
+    """Append a closed cluster, keeping at most MAX_CONTACTS (drop the shallowest). True on overflow."""
+    if len(clusters) < MAX_CONTACTS:
+        clusters.append(cluster)
+        return False
+    worst = max(range(len(clusters)), key=lambda k: clusters[k][2])
+    if cluster[2] < clusters[worst][2]:
+        del clusters[worst]
+        clusters.append(cluster)
+    return True
+
+
+def solve_static_numpy(model, y, yaw, options, *, return_distance=False, chunk_points=2_000_000):
+    """Static contact geometry for B poses. Same outputs as the Taichi kernel.
+
+    Args:
+        model: :class:`taichi_wr.layout.ContactModel` with P = 1 or P = B profile sets.
+        y, yaw: (B,) wheelset lateral displacement [m] (left positive) and yaw [rad].
+        options: :class:`ContactOptions`.
+        return_distance: also return the distance function (B, 2, n) and its track y (B, 2, n).
+
+    Returns:
+        dict with ``pose`` (B, 5), ``side`` (B, 2, 4), ``contact`` (B, 2, MAX_CONTACTS, 13) and,
+        if asked, ``distance`` and ``distance_y``.
+    """
+    y = np.asarray(y, dtype=np.float64)
+    yaw = np.asarray(yaw, dtype=np.float64)
+    nb = len(y)
+    n = model.n_points
+    n_sets = model.wheel.shape[0]
+    pose = np.zeros((nb, P_NCOL))
+    side_out = np.zeros((nb, 2, S_NCOL))
+    contact = np.zeros((nb, 2, MAX_CONTACTS, C_NCOL))
+    dist = np.full((nb, 2, n), BIG) if return_distance else None
+    dist_y = np.zeros((nb, 2, n)) if return_distance else None
+    chunk = max(1, chunk_points // max(n, 1))
+    for p in range(n_sets):
+        members = np.arange(nb)[np.arange(nb) % n_sets == p]
+        for start in range(0, len(members), chunk):
+            idx = members[start : start + chunk]
+            sol = solve_roll(model, p, y[idx], yaw[idx], options)
+            pose[idx, P_ROLL] = sol["roll"]
+            pose[idx, P_ZC] = sol["zc"]
+            pose[idx, P_STATUS] = sol["status"]
+            pose[idx, P_ITER] = sol["iter"]
+            pose[idx, P_RESID] = sol["resid"]
+            for k in range(2):
+                side = _Side(model, p, k)
+                dz, yt = distance_function(
+                    side.wheel, side.table, side.grid, side.sign, y[idx], sol["zc0"], sol["roll"], yaw[idx]
+                )
+                dmin = sol["dmin"][k]
+                side_out[idx, k, S_DMIN] = dmin
+                gap = np.where(dz < BIG, dz - dmin[:, None], BIG)
+                if return_distance:
+                    dist[idx, k] = gap
+                    dist_y[idx, k] = yt
+                _, imin, tmin = refined_minimum(dz)
+                for m, b in enumerate(idx):
+                    if sol["status"][m] == STATUS_NO_CONTACT:
+                        continue
+                    if options.single_point:
+                        rows = [contact_properties(side, imin[m], tmin[m], y[b], sol["zc"][m], sol["roll"][m], yaw[b])]
+                        rows[0][C_GAP] = 0.0
+                        overflow = False
+                    else:
+                        rows, overflow = detect_contacts(
+                            side, gap[m], y[b], sol["zc"][m], sol["roll"][m], yaw[b], options
+                        )
+                    for c, row in enumerate(rows):
+                        contact[b, k, c] = row
+                    side_out[b, k, S_NCONT] = len(rows)
+                    side_out[b, k, S_OVERFLOW] = float(overflow)
+                    side_out[b, k, S_C1] = int(np.argmin([r[C_GAP] for r in rows])) if rows else -1
+    out = {"pose": pose, "side": side_out, "contact": contact}
+    if return_distance:
+        out["distance"] = dist
+        out["distance_y"] = dist_y
+    return out

@@ -1,0 +1,316 @@
+"""Track and wheelset layout: where each profile sits in the track, and the tables the kernels read.
+
+Conventions (docs/conventions.md): track frame x forward, y to the LEFT, z UP; side index 0 is the
+left wheel/rail (sign +1), 1 the right one (sign -1). Profiles arrive in the canonical right-side
+form of :mod:`taichi_wr.profiles` (u toward the field side, flange/gauge face at negative u). On
+side k a profile point u lies at ``y = sign_k * (offset + u)``, so the same file serves both sides.
+
+The wheel is discretised once into n points carrying, in the wheelset frame, the lateral
+position eta [m] along the axle, the radius R [m], tan(delta) = dR/d eta, the profile slope dh/du
+(used by the eq 19 slope criterion), the profile curvature [1/m] and u itself (for output).
+
+The rail is rotated by the rail inclination, placed by the gauge rule (or at an absolute
+position) and tabulated on a uniform grid of q = sign_k * y (distance from the track centre,
+outward positive) with height, slope dz/dq and curvature; the kernels use cubic Hermite
+interpolation of that table, which reproduces a cubic spline exactly inside cells without a knot
+(measured error: see tests/test_layout.py).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from taichi_wr.errors import ConfigError
+from taichi_wr.profiles import Profile, ProfileSpline, discretise_wheel
+
+SIDE_NAMES = ("left", "right")
+SIDE_SIGNS = (1.0, -1.0)
+
+#: Columns of the wheel table, last axis of :attr:`ContactModel.wheel`.
+WHEEL_ETA, WHEEL_R, WHEEL_TAND, WHEEL_SLOPE, WHEEL_CURV, WHEEL_U = range(6)
+WHEEL_NCOL = 6
+#: Columns of the rail table, last axis of :attr:`ContactModel.rail`.
+RAIL_Z, RAIL_DZDQ, RAIL_CURV = range(3)
+RAIL_NCOL = 3
+#: Columns of the rail grid description, last axis of :attr:`ContactModel.rail_grid`.
+GRID_Q0, GRID_DQ, GRID_N = range(3)
+
+_CANT_BY_NAME = {"1/40": 1 / 40, "1:40": 1 / 40, "1/20": 1 / 20, "1:20": 1 / 20, "0": 0.0}
+
+
+def parse_rail_cant(value) -> float | None:
+    """Rail inclination as a slope (tan of the angle), or None for "already canted in the file".
+
+    Accepts "1/40", "1:40", "1/20", "0", "file"/"none" or a number (the slope, e.g. 0.025).
+    """
+    if value is None:
+        return None
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        slope = float(value)
+    else:
+        text = str(value).strip().lower()
+        if text in ("file", "none", "canted", "already-canted"):
+            return None
+        if text in _CANT_BY_NAME:
+            return _CANT_BY_NAME[text]
+        try:
+            if "/" in text or ":" in text:
+                num, den = text.replace(":", "/").split("/")
+                slope = float(num) / float(den)
+            else:
+                slope = float(text)
+        except (ValueError, ZeroDivisionError):
+            raise ConfigError(
+                f"rail-cant: expected 1/40, 1/20, 0, 'file' (already canted) or a slope, got {value!r}"
+            ) from None
+    if not math.isfinite(slope) or abs(slope) > 0.2:
+        raise ConfigError(f"rail-cant: slope {slope!r} is outside the plausible range |slope| <= 0.2")
+    return slope
+
+
+@dataclass(frozen=True)
+class TrackLayout:
+    """Geometric set-up of a wheelset on a track (all lengths in metres).
+
+    Attributes:
+        gauge: track gauge between the gauge faces [m] (default 1.435).
+        gauge_depth: depth below the top of rail where the gauge is measured [m] (0.014 Europe,
+            0.016 China).
+        rail_cant: rail inclination as a slope (1/40, 1/20, 0) or None when the rail files are
+            already canted.
+        flange_back: wheelset flange-back (back-to-back) distance [m] (default 1.360).
+        tape_offset: lateral distance of the taping line (wheel profile origin) from the flange
+            back [m] (default 0.070).
+        r0_left, r0_right: nominal rolling radius of each wheel at its taping line [m].
+        rail_y0: None for the gauge rule; otherwise the lateral distance of each rail profile's
+            origin from the track centre [m], with the file's height origin on the track plane
+            (absolute placement, used e.g. by the EN 15302 benchmark whose rail file already holds
+            its placement).
+    """
+
+    gauge: float = 1.435
+    gauge_depth: float = 0.014
+    rail_cant: float | None = 1 / 40
+    flange_back: float = 1.360
+    tape_offset: float = 0.070
+    r0_left: float = 0.460
+    r0_right: float = 0.460
+    rail_y0: float | None = None
+
+    def __post_init__(self):
+        checks = {
+            "gauge": (self.gauge, 0.5, 2.5),
+            "gauge_depth": (self.gauge_depth, 0.0, 0.05),
+            "flange_back": (self.flange_back, 0.5, 2.5),
+            "tape_offset": (self.tape_offset, 0.0, 0.2),
+            "r0_left": (self.r0_left, 0.1, 1.0),
+            "r0_right": (self.r0_right, 0.1, 1.0),
+        }
+        for key, (value, lo, hi) in checks.items():
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and lo <= value <= hi):
+                raise ConfigError(f"{key}: expected a length in [{lo}, {hi}] m, got {value!r}")
+        if self.rail_y0 is not None and not (0.2 <= self.rail_y0 <= 1.5):
+            raise ConfigError(f"rail_y0: expected a lateral position in [0.2, 1.5] m, got {self.rail_y0!r}")
+
+    @property
+    def tape_line_y(self) -> float:
+        """Lateral distance of each taping line from the wheelset centre [m]."""
+        return 0.5 * self.flange_back + self.tape_offset
+
+    @property
+    def r0_mean(self) -> float:
+        return 0.5 * (self.r0_left + self.r0_right)
+
+
+@dataclass(frozen=True)
+class RailPlacement:
+    """How a rail profile point maps into the track (per side), kept to map contacts back.
+
+    A canonical rail point (u, h) is rotated by ``cant_angle`` (toward the track centre), giving
+    (u', h'); then ``q = u' + q_shift`` and ``z = h' + z_shift`` with q the outward distance from
+    the track centre.
+    """
+
+    cant_angle: float
+    q_shift: float
+    z_shift: float
+
+    def to_track(self, u, h):
+        c, s = math.cos(self.cant_angle), math.sin(self.cant_angle)
+        return u * c - h * s + self.q_shift, u * s + h * c + self.z_shift
+
+    def to_profile(self, q, z):
+        """Inverse of :meth:`to_track`: canonical rail (u, h) of a track point (q, z)."""
+        c, s = math.cos(self.cant_angle), math.sin(self.cant_angle)
+        up, hp = q - self.q_shift, z - self.z_shift
+        return up * c + hp * s, -up * s + hp * c
+
+
+@dataclass
+class ContactModel:
+    """Everything the contact kernels need, as NumPy arrays with a leading profile-set axis.
+
+    The leading axis P is 1 (all poses share the profiles) or the batch size (per-pose profiles);
+    kernels index it as ``p = b % P``.
+
+    Attributes:
+        wheel: (P, 2, n, 6) wheel points per side [eta m, R m, tan delta, dh/du, curvature 1/m, u m].
+        rail: (P, 2, nt, 3) rail table per side [z m, dz/dq, curvature 1/m] on a uniform q grid.
+        rail_grid: (P, 2, 3) [q0 m, dq m, number of valid nodes].
+        layout: the :class:`TrackLayout`.
+        wheel_profiles, rail_profiles: the (left, right) canonical profiles (for output mapping).
+        rail_placements: (left, right) :class:`RailPlacement`.
+    """
+
+    wheel: np.ndarray
+    rail: np.ndarray
+    rail_grid: np.ndarray
+    layout: TrackLayout
+    wheel_profiles: tuple[Profile, Profile]
+    rail_profiles: tuple[Profile, Profile]
+    rail_placements: tuple[RailPlacement, RailPlacement]
+    rail_splines: tuple[ProfileSpline, ProfileSpline] = field(repr=False, default=None)
+
+    @property
+    def n_points(self) -> int:
+        return self.wheel.shape[2]
+
+    def wheel_lateral_mm(self, side: int, u):
+        """Wheel contact positions u [m] as the wheel file's own lateral coordinate [mm]."""
+        return self.wheel_profiles[side].to_file_lateral_mm(u)
+
+    def rail_lateral_mm(self, side: int, q, z):
+        """Track points (q outward [m], z [m]) as the rail file's own lateral coordinate [mm]."""
+        u, _ = self.rail_placements[side].to_profile(np.asarray(q), np.asarray(z))
+        return self.rail_profiles[side].to_file_lateral_mm(u)
+
+
+def _gauge_point(spline: ProfileSpline, cant: float, depth: float) -> tuple[float, float]:
+    """(u' of the gauge point, h' of the top of rail) of a rail rotated by ``cant`` [rad].
+
+    The gauge point is the innermost point of the head within ``depth`` below the top of rail.
+    """
+    u = np.linspace(spline.u_min, spline.u_max, 20001)
+    h = spline.height(u)
+    c, s = math.cos(cant), math.sin(cant)
+    up, hp = u * c - h * s, u * s + h * c
+    top = float(hp.max())
+    level = top - depth
+    above = hp >= level
+    if not above.any() or above[0]:
+        raise ConfigError(
+            f"gauge_depth: the rail profile {spline.profile.source} does not reach {depth * 1e3:.1f} mm "
+            "below its top on the gauge side; give a smaller gauge depth or a fuller rail profile"
+        )
+    first = int(np.argmax(above))
+    # Linear interpolation of the crossing between the last point below and the first above.
+    u0, u1, h0, h1 = up[first - 1], up[first], hp[first - 1], hp[first]
+    crossing = u0 + (level - h0) * (u1 - u0) / (h1 - h0)
+    return float(min(crossing, up[above].min())), top
+
+
+def _rail_table(spline: ProfileSpline, placement: RailPlacement, step: float):
+    """Sample the placed rail on a uniform q grid: (table (nt, 3), q0, dq)."""
+    c, s = math.cos(placement.cant_angle), math.sin(placement.cant_angle)
+    u_nodes = np.linspace(spline.u_min, spline.u_max, 4001)
+    q_nodes = u_nodes * c - spline.height(u_nodes) * s + placement.q_shift
+    if np.any(np.diff(q_nodes) <= 0):
+        raise ConfigError(
+            f"rail_cant: the rail {spline.profile.source} folds over itself after rotation by "
+            f"{placement.cant_angle:.4f} rad (a flank steeper than vertical); trim it with bounds"
+        )
+    q0, q1 = float(q_nodes[0]), float(q_nodes[-1])
+    nt = int(math.floor((q1 - q0) / step)) + 1
+    q = q0 + step * np.arange(nt)
+    # Invert q(u) by Newton from a linear guess: q(u) is monotone with dq/du = c - h'(u) s > 0.
+    u = np.interp(q, q_nodes, u_nodes)
+    for _ in range(30):
+        h, dh = spline.height(u), spline.slope(u)
+        resid = u * c - h * s + placement.q_shift - q
+        u = np.clip(u - resid / (c - dh * s), spline.u_min, spline.u_max)
+        if np.max(np.abs(resid)) < 1e-14:
+            break
+    h, dh = spline.height(u), spline.slope(u)
+    z = u * s + h * c + placement.z_shift
+    dzdq = (s + dh * c) / (c - dh * s)
+    table = np.stack([z, dzdq, spline.curvature(u)], axis=-1)
+    return table, q0, step
+
+
+def build_contact_model(
+    wheel_left: Profile,
+    wheel_right: Profile,
+    rail_left: Profile,
+    rail_right: Profile,
+    layout: TrackLayout,
+    *,
+    n_points: int = 1200,
+    spacing: str = "arc",
+    wheel_smoothing: float = 0.0,
+    rail_smoothing: float = 0.0,
+    rail_step: float = 2.0e-5,
+) -> ContactModel:
+    """Discretise the wheels and tabulate the placed rails (one profile set, P = 1).
+
+    Args:
+        wheel_left, wheel_right, rail_left, rail_right: canonical profiles (may all differ).
+        layout: the track/wheelset layout.
+        n_points: wheel points per wheel (the paper's n).
+        spacing: "arc" (uniform arc length) or "lateral" (uniform u).
+        wheel_smoothing, rail_smoothing: spline smoothing parameters (0 = interpolating).
+        rail_step: rail table spacing [m] (default 0.02 mm).
+    """
+    if not (20 <= int(n_points) <= 100_000):
+        raise ConfigError(f"n_points: expected 20..100000 wheel points, got {n_points!r}")
+    if not (1e-7 <= rail_step <= 1e-3):
+        raise ConfigError(f"rail_step: expected 1e-7..1e-3 m, got {rail_step!r}")
+    for prof, want in ((wheel_left, "wheel"), (wheel_right, "wheel"), (rail_left, "rail"), (rail_right, "rail")):
+        if prof.kind != want:
+            raise ConfigError(f"profile {prof.source}: expected a {want} profile, got a {prof.kind} profile")
+    n = int(n_points)
+    wheel = np.zeros((1, 2, n, WHEEL_NCOL))
+    r0 = (layout.r0_left, layout.r0_right)
+    for k, prof in enumerate((wheel_left, wheel_right)):
+        sign = SIDE_SIGNS[k]
+        pts = discretise_wheel(ProfileSpline(prof, smoothing=wheel_smoothing), n, spacing=spacing)
+        wheel[0, k, :, WHEEL_ETA] = sign * (layout.tape_line_y + pts.u)
+        wheel[0, k, :, WHEEL_R] = r0[k] + pts.h
+        # dR/d eta = (dh/du) (du/d eta) = sign * dh/du, since eta = sign * (offset + u).
+        wheel[0, k, :, WHEEL_TAND] = sign * pts.slope
+        wheel[0, k, :, WHEEL_SLOPE] = pts.slope
+        wheel[0, k, :, WHEEL_CURV] = pts.curvature
+        wheel[0, k, :, WHEEL_U] = pts.u
+
+    cant_angle = 0.0 if layout.rail_cant is None else math.atan(layout.rail_cant)
+    tables, grids, placements, splines = [], [], [], []
+    for prof in (rail_left, rail_right):
+        spline = ProfileSpline(prof, smoothing=rail_smoothing)
+        if layout.rail_y0 is None:
+            u_gauge, top = _gauge_point(spline, cant_angle, layout.gauge_depth)
+            placement = RailPlacement(cant_angle, 0.5 * layout.gauge - u_gauge, -top)
+        else:
+            placement = RailPlacement(cant_angle, layout.rail_y0, 0.0)
+        table, q0, dq = _rail_table(spline, placement, rail_step)
+        tables.append(table)
+        grids.append((q0, dq, len(table)))
+        placements.append(placement)
+        splines.append(spline)
+    nt = max(len(t) for t in tables)
+    rail = np.zeros((1, 2, nt, RAIL_NCOL))
+    for k, table in enumerate(tables):
+        rail[0, k, : len(table)] = table
+        rail[0, k, len(table) :] = table[-1]
+    rail_grid = np.array([grids], dtype=np.float64)
+    return ContactModel(
+        wheel=wheel,
+        rail=rail,
+        rail_grid=rail_grid,
+        layout=layout,
+        wheel_profiles=(wheel_left, wheel_right),
+        rail_profiles=(rail_left, rail_right),
+        rail_placements=tuple(placements),
+        rail_splines=tuple(splines),
+    )
