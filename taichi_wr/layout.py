@@ -200,6 +200,10 @@ def _gauge_point(spline: ProfileSpline, cant: float, depth: float) -> tuple[floa
     top = float(hp.max())
     level = top - depth
     above = hp >= level
+    if above[0] and abs(float(spline.slope(spline.u_min))) > 5.0:
+        # The profile stops on a (near-)vertical gauge face above the measuring depth, e.g. an
+        # idealised head whose vertical flank was cut off: the flank continues down from its end.
+        return float(up[0]), top
     if not above.any() or above[0]:
         raise ConfigError(
             f"gauge_depth: the rail profile {spline.profile.source} does not reach {depth * 1e3:.1f} mm "

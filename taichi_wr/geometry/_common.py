@@ -86,6 +86,9 @@ class ContactOptions:
         single_point: report C1 only (the paper's single-point method).
         roll_bracket: initial roll bracket +-[rad]; widened up to 4x when it does not bracket.
         max_iter: roll-iteration limit.
+        roll: None (default) to find the roll by the iteration of eq 6; a number [rad] prescribes
+            it (no iteration; the wheelset is lowered by the mean of the two dmin, so the residual
+            |dmin_l - dmin_r| is reported, not driven to zero). Useful for zero-roll conventions.
     """
 
     eps_t: float = 1.0e-9
@@ -94,6 +97,7 @@ class ContactOptions:
     single_point: bool = False
     roll_bracket: float = 0.05
     max_iter: int = 100
+    roll: float | None = None
 
     def __post_init__(self):
         positive = {"eps_t": self.eps_t, "roll_bracket": self.roll_bracket}
@@ -104,5 +108,7 @@ class ContactOptions:
             raise ConfigError(f"approach: expected a penetration in [0, 0.01) m, got {self.approach!r}")
         if not (math.isfinite(self.eps_s) and self.eps_s >= 0):
             raise ConfigError(f"eps_s: expected a slope difference >= 0, got {self.eps_s!r}")
+        if self.roll is not None and not (math.isfinite(self.roll) and abs(self.roll) < 0.2):
+            raise ConfigError(f"roll: expected a prescribed roll |roll| < 0.2 rad or None, got {self.roll!r}")
         if not (1 <= int(self.max_iter) <= 10_000):
             raise ConfigError(f"max_iter: expected 1..10000, got {self.max_iter!r}")

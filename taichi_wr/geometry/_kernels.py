@@ -419,6 +419,8 @@ def kernel_static_contact(
     max_iter: ti.i32,
     single_point: ti.i32,
     store_distance: ti.i32,
+    prescribed_roll: ti.i32,
+    roll_value: ti.f64,
     # State in:
     y_in: _NDF,  # (B,)
     yaw_in: _NDF,  # (B,)
@@ -448,7 +450,7 @@ def kernel_static_contact(
         bracketed = False
         # Bracket the root; widen 0.05 -> 0.1 -> 0.2 rad when the ends do not bracket it.
         for attempt in range(3):
-            if attempt == 0 or not bracketed:
+            if prescribed_roll == 0 and (attempt == 0 or not bracketed):
                 if attempt > 0:
                     lo *= 2.0
                     hi *= 2.0
@@ -478,6 +480,11 @@ def kernel_static_contact(
             theta = lo
             resid = ti.abs(f_lo)
         done = (not bracketed) or (resid <= eps_t)
+        if prescribed_roll == 1:
+            # Prescribed roll: no iteration; both wheels are lowered by the mean of their dmin.
+            status = STATUS_OK
+            theta = roll_value
+            done = True
         iters = 0
         last_side = 0
         width_ref = hi - lo
@@ -519,9 +526,13 @@ def kernel_static_contact(
                         last_side = -1
                     if hi - lo <= 1e-15:
                         done = True
-        if status == STATUS_OK and resid > eps_t:
-            status = STATUS_NOT_CONVERGED
         f_fin, d_fin, i_fin, t_fin = roll_residual(wheel, rail, grid, p, y, zc0, theta, yaw)
+        if prescribed_roll == 1:
+            resid = ti.abs(f_fin)
+            if d_fin[0] >= BIG or d_fin[1] >= BIG:
+                status = STATUS_NO_CONTACT
+        elif status == STATUS_OK and resid > eps_t:
+            status = STATUS_NOT_CONVERGED
         dl = d_fin[0]
         dr = d_fin[1]
         zc = zc0 - 0.5 * (dl + dr)

@@ -184,6 +184,13 @@ def solve_roll(model, p, y, yaw, options):
     sides = [_Side(model, p, 0), _Side(model, p, 1)]
     nb = len(y)
     zc0 = np.full(nb, model.layout.r0_mean)
+    if options.roll is not None:
+        # Prescribed roll: no iteration; both wheels are lowered by the mean of their dmin.
+        theta = np.full(nb, float(options.roll))
+        dl, dr = _dmins(sides, y, zc0, theta, yaw)
+        status = np.where((dl >= BIG) | (dr >= BIG), STATUS_NO_CONTACT, STATUS_OK).astype(np.int64)
+        return {"roll": theta, "zc0": zc0, "zc": zc0 - 0.5 * (dl + dr), "dmin": (dl, dr), "status": status,
+                "iter": np.zeros(nb, dtype=np.int64), "resid": np.abs(dl - dr)}
     status = np.full(nb, STATUS_OK, dtype=np.int64)
     lo = np.full(nb, -options.roll_bracket)
     hi = np.full(nb, options.roll_bracket)
