@@ -224,7 +224,8 @@ def _rail_table(spline: ProfileSpline, placement: RailPlacement, step: float):
     if np.any(np.diff(q_nodes) <= 0):
         raise ConfigError(
             f"rail_cant: the rail {spline.profile.source} folds over itself after rotation by "
-            f"{placement.cant_angle:.4f} rad (a flank steeper than vertical); trim it with bounds"
+            f"{placement.cant_angle:.4f} rad (a flank steeper than vertical); if the file is already "
+            "canted, say so (rail cant 'file'), otherwise trim the flank with bounds"
         )
     q0, q1 = float(q_nodes[0]), float(q_nodes[-1])
     nt = int(math.floor((q1 - q0) / step)) + 1

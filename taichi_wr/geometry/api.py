@@ -163,13 +163,17 @@ class StaticContactResult:
         and empty contact fields.
         """
         wy, ry = self.wheel_lateral_mm(), self.rail_lateral_mm()
+
+        def fmt(value, spec):
+            return format(float(value) + 0.0, spec)  # + 0.0 turns -0.0 into 0.0
+
         for b in range(self.n_poses):
             base = {
                 "pose": b,
-                "y_mm": f"{self.y[b] * 1e3:.6f}",
-                "yaw_mrad": f"{self.yaw[b] * 1e3:.6f}",
-                "roll_rad": f"{self.roll[b]:.9e}",
-                "dz_mm": f"{self.dz[b] * 1e3:.6f}",
+                "y_mm": fmt(self.y[b] * 1e3, ".6f"),
+                "yaw_mrad": fmt(self.yaw[b] * 1e3, ".6f"),
+                "roll_rad": fmt(self.roll[b], ".9e"),
+                "dz_mm": fmt(self.dz[b] * 1e3, ".6f"),
             }
             for k in range(2):
                 nc = int(self.n_contacts[b, k])
@@ -182,11 +186,11 @@ class StaticContactResult:
                         "side": SIDE_NAMES[k],
                         "n_contacts": nc,
                         "contact": c,
-                        "wheel_y_mm": f"{wy[b, k, c]:.6f}",
-                        "rail_y_mm": f"{ry[b, k, c]:.6f}",
-                        "rolling_radius_mm": f"{self.contact['rolling_radius'][b, k, c] * 1e3:.6f}",
-                        "contact_angle_rad": f"{self.contact['contact_angle'][b, k, c]:.9f}",
-                        "gap_mm": f"{self.contact['gap'][b, k, c] * 1e3:.9f}",
+                        "wheel_y_mm": fmt(wy[b, k, c], ".6f"),
+                        "rail_y_mm": fmt(ry[b, k, c], ".6f"),
+                        "rolling_radius_mm": fmt(self.contact["rolling_radius"][b, k, c] * 1e3, ".6f"),
+                        "contact_angle_rad": fmt(self.contact["contact_angle"][b, k, c], ".9f"),
+                        "gap_mm": fmt(self.contact["gap"][b, k, c] * 1e3, ".9f"),
                     }
 
     def write_csv(self, path) -> Path:

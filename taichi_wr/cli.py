@@ -1,0 +1,281 @@
+"""Command line: ``taichi-wr run SCENE``, ``taichi-wr geometry ...``, ``taichi-wr conicity ...``.
+
+Errors in input (files, options, scene keys) print one line ``taichi-wr: error: ...`` and exit
+with status 2; no traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from taichi_wr import __version__
+from taichi_wr.errors import TaichiWRError
+
+
+def _add_profile_options(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("profiles (SIMPACK .prw/.prr, MiniProf .ban/.whl, plain y-z .txt/.csv/.dat)")
+    g.add_argument("--wheel", help="wheel profile for both wheels")
+    g.add_argument("--rail", help="rail profile for both rails")
+    g.add_argument("--wheel-left", help="left wheel profile (overrides --wheel)")
+    g.add_argument("--wheel-right", help="right wheel profile (overrides --wheel)")
+    g.add_argument("--rail-left", help="left rail profile (overrides --rail)")
+    g.add_argument("--rail-right", help="right rail profile (overrides --rail)")
+    g.add_argument("--units", choices=("mm", "m"), help="units of plain y-z files (default mm)")
+    g.add_argument("--wheel-z", choices=("up", "down"),
+                   help="plain wheel files: z up = away from the rail (r = r0 - z), down = toward the rail")
+    g.add_argument("--rail-z", choices=("up", "down"), help="plain rail files: direction of z")
+    g.add_argument("--wheel-flange-side", choices=("negative", "positive"),
+                   help="plain wheel files: side of the lateral axis the flange is on (default negative)")
+    g.add_argument("--rail-gauge-side", choices=("negative", "positive"),
+                   help="plain rail files: side of the lateral axis the gauge face is on (default negative)")
+    g.add_argument("--wheel-bounds", metavar="YMIN:YMAX", help="keep wheel points in this lateral range [mm, file coordinate]")
+    g.add_argument("--rail-bounds", metavar="YMIN:YMAX", help="keep rail points in this lateral range [mm, file coordinate]")
+    t = p.add_argument_group("track and wheelset layout")
+    t.add_argument("--gauge", type=float, help="track gauge [mm] (default 1435)")
+    t.add_argument("--gauge-depth", type=float, help="gauge measuring depth below the rail top [mm] (default 14)")
+    t.add_argument("--rail-cant", help="rail inclination: 1/40, 1/20, 0 or file (already canted) (default 1/40)")
+    t.add_argument("--flange-back", type=float, help="flange-back distance [mm] (default 1360)")
+    t.add_argument("--tape-offset", type=float, help="taping line from the flange back [mm] (default 70)")
+    t.add_argument("--r0", type=float, help="nominal rolling radius [mm] (default 460)")
+    c = p.add_argument_group("contact search")
+    c.add_argument("--n-points", type=int, help="wheel points per wheel (default 1200)")
+    c.add_argument("--wheel-load", type=float, help="static wheel load [N] for eps_d by eq 16-17 (default 70000)")
+    c.add_argument("--tread", choices=("worn", "conical"), help="G-law of eq 17 (default worn, as the paper)")
+    c.add_argument("--penetration", type=float, help="eps_d given directly [mm] (overrides --wheel-load)")
+    c.add_argument("--single-point", action="store_true", default=None, help="report C1 only (single-point method)")
+    p.add_argument("--scene", help="start from this scene file; the options above override it")
+    p.add_argument("--arch", choices=("cpu", "cuda"), help="Taichi arch (default cpu)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def _bounds(text, what):
+    if text is None:
+        return None
+    try:
+        lo, hi = (float(v) for v in text.split(":"))
+    except ValueError:
+        raise TaichiWRError(f"{what}: expected YMIN:YMAX in mm, got {text!r}") from None
+    return [lo, hi]
+
+
+def _scene_data(args) -> tuple[dict, str]:
+    """Scene data (as from TOML) from --scene plus the command-line options."""
+    from taichi_wr.scene import load_scene, tomllib  # noqa: PLC0415
+
+    data: dict = {}
+    path = ""
+    if args.scene:
+        load_scene(args.scene)  # validate the file first: errors name it
+        data = tomllib.loads(Path(args.scene).read_text(encoding="utf-8"))
+        path = args.scene
+    prof = data.setdefault("profiles", {})
+    for key in ("wheel", "rail", "wheel_left", "wheel_right", "rail_left", "rail_right"):
+        value = getattr(args, key)
+        if value is not None:
+            prof[key] = str(Path(value).resolve()) if path else value
+    wopt = prof.setdefault("wheel_options", {})
+    ropt = prof.setdefault("rail_options", {})
+    if args.units:
+        wopt["units"] = ropt["units"] = args.units
+    if args.wheel_z:
+        wopt["z_up"] = args.wheel_z == "up"
+    if args.rail_z:
+        ropt["z_up"] = args.rail_z == "up"
+    if args.wheel_flange_side:
+        wopt["flange_side"] = args.wheel_flange_side
+    if args.rail_gauge_side:
+        ropt["flange_side"] = args.rail_gauge_side
+    if args.wheel_bounds:
+        wopt["bounds"] = _bounds(args.wheel_bounds, "--wheel-bounds")
+    if args.rail_bounds:
+        ropt["bounds"] = _bounds(args.rail_bounds, "--rail-bounds")
+    track = data.setdefault("track", {})
+    for opt, key in (("gauge", "gauge_mm"), ("gauge_depth", "gauge_depth_mm"), ("flange_back", "flange_back_mm"),
+                     ("tape_offset", "tape_offset_mm"), ("r0", "r0_mm"), ("rail_cant", "rail_cant")):
+        if getattr(args, opt) is not None:
+            track[key] = getattr(args, opt)
+    contact = data.setdefault("contact", {})
+    for opt, key in (("n_points", "n_points"), ("wheel_load", "wheel_load_n"), ("tread", "tread"),
+                     ("penetration", "penetration_mm"), ("single_point", "single_point")):
+        if getattr(args, opt) is not None:
+            contact[key] = getattr(args, opt)
+    if args.arch:
+        data.setdefault("job", {})["arch"] = args.arch
+    return data, path
+
+
+def _start_runtime(scene) -> None:
+    from taichi_wr import _runtime  # noqa: PLC0415
+
+    _runtime.init(scene.job.arch)
+
+
+def _print_geometry(summary, out) -> None:
+    from taichi_wr.study import print_table  # noqa: PLC0415
+
+    print(f"{summary['name']}: {summary['poses']} poses, {summary['n_points']} wheel points per wheel, "
+          f"eps_d = {summary['approach_mm']:.4g} mm{', single-point' if summary['single_point'] else ''}", file=out)
+    rows = [{**r, "multi_point_y_mm": ("" if not r["multi_point_y_mm"] else "{}..{}".format(*r["multi_point_y_mm"]))}
+            for r in summary["by_yaw"]]
+    print_table(rows, ["yaw_mrad", "poses", "converged", "multi_point_left", "multi_point_right",
+                       "multi_point_y_mm", "max_abs_delta_r_mm"], out)
+    status = summary["status"]
+    if set(status) != {"ok"}:
+        print(f"warning: solver status counts {status}", file=out)
+    for key, value in summary["files"].items():
+        print(f"{key}: {value}", file=out)
+
+
+def _print_conicity(summary, out) -> None:
+    from taichi_wr.study import print_table  # noqa: PLC0415
+
+    print(f"{summary['name']}: equivalent conicity (EN 15302 Annex B) at {summary['amplitudes']} amplitudes, "
+          f"e = {summary['e_mm']:.1f} mm", file=out)
+    if summary["table"]:
+        print_table(summary["table"], ["amplitude_mm", "tan_gamma_e", "wavelength_m", "status"], out)
+    if summary["amplitudes_left_out"]:
+        print(f"note: {summary['amplitudes_left_out']} amplitudes above {summary['max_amplitude_mm']:.3f} mm "
+              "do not fit the computed Delta-r range and were left out", file=out)
+    for key, value in summary["files"].items():
+        print(f"{key}: {value}", file=out)
+
+
+def cmd_run(args, out) -> int:
+    from taichi_wr.scene import load_scene  # noqa: PLC0415
+    from taichi_wr.study import run_conicity, run_geometry  # noqa: PLC0415
+
+    scene = load_scene(args.scene, args.override)
+    if args.arch:
+        from taichi_wr.scene import apply_overrides  # noqa: PLC0415, F401
+
+        scene = load_scene(args.scene, [*args.override, f"job.arch={args.arch!r}".replace("'", '"')])
+    out_dir = Path(args.out) if args.out else scene.output_dir()
+    _start_runtime(scene)
+    if scene.job.kind == "geometry":
+        _print_geometry(run_geometry(scene, out_dir=out_dir, progress=not args.quiet), out)
+    else:
+        _print_conicity(run_conicity(scene, out_dir=out_dir, progress=not args.quiet), out)
+    return 0
+
+
+def cmd_geometry(args, out) -> int:
+    from taichi_wr.scene import scene_from_dict  # noqa: PLC0415
+    from taichi_wr.study import run_geometry  # noqa: PLC0415
+
+    data, path = _scene_data(args)
+    poses = data.setdefault("poses", {})
+    if args.poses:
+        if args.y is not None or args.yaw is not None:
+            raise TaichiWRError("--poses: give either --poses FILE.csv or --y/--yaw, not both")
+        poses.clear()
+        poses["file"] = str(Path(args.poses).resolve()) if path else args.poses
+    else:
+        if args.y is not None:
+            poses["y_mm"] = args.y
+            poses.pop("file", None)
+        if args.yaw is not None:
+            poses["yaw_mrad"] = args.yaw
+    data.setdefault("job", {}).setdefault("name", "geometry")
+    data["job"]["kind"] = "geometry"
+    scene = scene_from_dict(data, where=path or "command line", path=path)
+    _start_runtime(scene)
+    summary = run_geometry(scene, csv_path=args.csv, plot_path=args.plot, progress=not args.quiet)
+    _print_geometry(summary, out)
+    return 0
+
+
+def cmd_conicity(args, out) -> int:
+    from taichi_wr.scene import scene_from_dict  # noqa: PLC0415
+    from taichi_wr.study import run_conicity  # noqa: PLC0415
+
+    data, path = _scene_data(args)
+    con = data.setdefault("conicity", {})
+    for opt, key in (("y_max", "y_max_mm"), ("y_step", "y_step_mm"), ("amplitudes", "amplitudes_mm"), ("e", "e_mm")):
+        if getattr(args, opt) is not None:
+            con[key] = getattr(args, opt)
+    if args.zero_roll:
+        con["zero_roll"] = True
+    data.setdefault("job", {}).setdefault("name", "conicity")
+    data["job"]["kind"] = "conicity"
+    scene = scene_from_dict(data, where=path or "command line", path=path)
+    _start_runtime(scene)
+    summary = run_conicity(scene, csv_path=args.csv, plot_path=args.plot, delta_r_csv=args.delta_r_csv,
+                           progress=not args.quiet)
+    _print_conicity(summary, out)
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="taichi-wr", description="Wheel-rail multi-point contact with Taichi kernels.")
+    parser.add_argument("--version", action="version", version=f"taichi-wr {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    run = sub.add_parser("run", help="run the job of a scene file (TOML)")
+    run.add_argument("scene", help="scene file, e.g. scenes/lma_fig9.toml")
+    run.add_argument("-o", "--override", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                     help="change one scene value, e.g. -o contact.single_point=true (repeatable)")
+    run.add_argument("--out", help="output folder (default out/<job.name>)")
+    run.add_argument("--arch", choices=("cpu", "cuda"), help="Taichi arch (overrides job.arch)")
+    run.add_argument("--quiet", action="store_true", help="no progress bar")
+    run.set_defaults(func=cmd_run)
+
+    geo = sub.add_parser("geometry", help="static multi-point contact geometry over poses")
+    _add_profile_options(geo)
+    pz = geo.add_argument_group("poses")
+    pz.add_argument("--y", metavar="START:STOP:STEP", help="lateral displacements [mm], left positive (STOP included)")
+    pz.add_argument("--yaw", metavar="LIST", help="yaw angles [mrad], comma-separated (default 0)")
+    pz.add_argument("--poses", metavar="FILE.csv", help="poses file with columns y_mm,yaw_mrad")
+    geo.add_argument("--csv", metavar="OUT.csv", help="write one row per (pose, side, contact)")
+    geo.add_argument("--plot", metavar="OUT.png", help="contact position on the wheel versus y, per yaw")
+    geo.set_defaults(func=cmd_geometry)
+
+    con = sub.add_parser("conicity", help="rolling radius difference and EN 15302 equivalent conicity")
+    _add_profile_options(con)
+    con.add_argument("--y-max", type=float, help="Delta-r(y) for |y| <= Y_MAX [mm] (default 10)")
+    con.add_argument("--y-step", type=float, help="y step [mm] (default 0.1)")
+    con.add_argument("--amplitudes", metavar="START:STOP:STEP", help="wheelset amplitudes [mm] (default 1:7.5:0.1)")
+    con.add_argument("--e", type=float, help="half distance between contact points [mm] (default: taping lines)")
+    con.add_argument("--zero-roll", action="store_true", help="hold the roll at zero for Delta-r")
+    con.add_argument("--csv", metavar="OUT.csv", help="write amplitude_mm,tan_gamma_e,wavelength_m")
+    con.add_argument("--delta-r-csv", metavar="OUT.csv", help="write y_mm,delta_r_mm,roll_rad")
+    con.add_argument("--plot", metavar="OUT.png", help="Delta-r(y) and tan(gamma_e)(amplitude)")
+    con.set_defaults(func=cmd_conicity)
+    return parser
+
+
+#: Options whose values may start with a minus sign ("--y -5:5:0.1"): argparse would take such a
+#: value for an option, so main() glues it to its option ("--y=-5:5:0.1") first.
+_SIGNED_VALUE_OPTIONS = ("--y", "--yaw", "--amplitudes", "--wheel-bounds", "--rail-bounds")
+
+
+def _glue_signed_values(argv):
+    out, i = [], 0
+    while i < len(argv):
+        tok = argv[i]
+        nxt = argv[i + 1] if i + 1 < len(argv) else None
+        if tok in _SIGNED_VALUE_OPTIONS and nxt is not None and len(nxt) > 1 and nxt[0] == "-" and (nxt[1].isdigit() or nxt[1] == "."):
+            out.append(f"{tok}={nxt}")
+            i += 2
+            continue
+        out.append(tok)
+        i += 1
+    return out
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(_glue_signed_values(list(sys.argv[1:] if argv is None else argv)))
+    try:
+        return args.func(args, sys.stdout)
+    except TaichiWRError as exc:
+        print(f"taichi-wr: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("taichi-wr: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

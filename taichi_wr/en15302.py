@@ -1,0 +1,126 @@
+"""EN 15302 Annex E benchmark (cases E1-E9): our geometry + conicity against the reference.
+
+Set-up (refdata SOURCE.md files): wheels RUIC519{A,B,H,I} (z up, flange at -y, origin at the
+taping line), rail SUIC519A (a UIC60 head already inclined in a track-aligned frame, z up, gauge
+face at -y, origin under the taping line of a centred wheelset). So the rail is placed absolutely
+(its origin 750 mm from the track centre, file height 0 on the track plane), no further cant, and
+the wheels sit with their taping lines 750 mm from the wheelset centre (flange-back 1360 + 2 x 70).
+Nominal radii 460 mm (920 mm wheels), the left wheel 459 mm in E5-E8 (918 mm).
+
+The EN files use y positive toward the right rail and Delta-r = r_right - r_left; the conicity
+does not depend on that choice (see :mod:`taichi_wr.conicity`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from taichi_wr.conicity import equivalent_conicity, max_amplitude_m, read_en15302_reference
+from taichi_wr.errors import ConfigError
+from taichi_wr.geometry import ContactOptions, solve_static
+from taichi_wr.layout import TrackLayout, build_contact_model
+from taichi_wr.profiles import read_xy
+
+#: case -> (right wheel, left wheel, right diameter mm, left diameter mm)
+CASES = {
+    "E1": ("A", "A", 920.0, 920.0),
+    "E2": ("B", "B", 920.0, 920.0),
+    "E3": ("H", "H", 920.0, 920.0),
+    "E4": ("I", "I", 920.0, 920.0),
+    "E5": ("A", "A", 920.0, 918.0),
+    "E6": ("B", "B", 920.0, 918.0),
+    "E7": ("H", "H", 920.0, 918.0),
+    "E8": ("I", "I", 920.0, 918.0),
+    "E9": ("A", "B", 920.0, 920.0),
+}
+#: Half distance between the contact points used for the wavelength (tan gamma_e does not depend on it).
+E_HALF = 0.75
+
+
+@dataclass
+class CaseResult:
+    """Conicity of one case at the reference amplitudes our Delta-r range can hold."""
+
+    case: str
+    amplitude_mm: np.ndarray
+    conicity: np.ndarray
+    reference: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    y_m: np.ndarray
+    delta_r_m: np.ndarray
+
+    @property
+    def passed(self) -> bool:
+        return bool(np.all((self.conicity >= self.lower) & (self.conicity <= self.upper)))
+
+    @property
+    def max_deviation(self) -> float:
+        return float(np.max(np.abs(self.conicity - self.reference)))
+
+
+def find_data_dirs(refdata) -> tuple[Path, Path]:
+    """(profile folder, reference folder) in a refdata tree (../shared/refdata) or in tests/data."""
+    root = Path(refdata)
+    layouts = [
+        (root / "uic519_en15302_profiles", root / "en15302_annexE_benchmark"),
+        (root, root / "en15302"),
+        (root, root),
+    ]
+    for prof, ref in layouts:
+        if (prof / "SUIC519A.dat").is_file() and (ref / "ben_E1.dat").is_file():
+            return prof, ref
+    raise ConfigError(
+        f"--refdata {refdata}: expected uic519_en15302_profiles/ and en15302_annexE_benchmark/ "
+        "(or SUIC519A.dat and en15302/ben_E1.dat) inside it"
+    )
+
+
+def case_model(case: str, profile_dir, n_points: int = 2000):
+    right, left, d_right, d_left = CASES[case]
+    profile_dir = Path(profile_dir)
+    wheel = {name: read_xy(profile_dir / f"RUIC519{name}.dat", kind="wheel", z_up=True) for name in {right, left}}
+    rail = read_xy(profile_dir / "SUIC519A.dat", kind="rail", z_up=True)
+    layout = TrackLayout(gauge=1.435, rail_cant=None, flange_back=1.360, tape_offset=0.070,
+                         r0_left=d_left / 2000.0, r0_right=d_right / 2000.0, rail_y0=0.750)
+    return build_contact_model(wheel[left], wheel[right], rail, rail, layout, n_points=n_points)
+
+
+def run_case(case: str, profile_dir, reference_dir, *, y_max=0.0095, y_step=0.00005, zero_roll=True,
+             n_points: int = 2000) -> CaseResult:
+    """Delta-r(y) by our contact search, then tan gamma_e at the reference amplitudes.
+
+    ``zero_roll`` (default True): the Annex E reference Delta-r functions are reproduced with the
+    wheelset roll held at zero (max |Delta-r - reference| 0.09 mm for |y| <= 5 mm in E1); with
+    the free roll of eq 6 Delta-r grows in flange contact and tan gamma_e at amplitudes above
+    ~6 mm leaves the band (see docs/validation.md).
+    """
+    case = case.upper()
+    if case not in CASES:
+        raise ConfigError(f"case: expected one of {', '.join(CASES)}, got {case!r}")
+    ref = read_en15302_reference(case, reference_dir)
+    model = case_model(case, profile_dir, n_points=n_points)
+    n = int(round(y_max / y_step))
+    y = np.arange(-n, n + 1) * y_step
+    res = solve_static(model, y, 0.0, ContactOptions(single_point=True, roll=0.0 if zero_roll else None))
+    if np.any(res.status != 0):
+        raise ConfigError(f"{case}: contact search failed: {res.status_summary()}")
+    dr = res.delta_r
+    amps = ref.amplitude_mm * 1e-3
+    keep = amps <= max_amplitude_m(y, dr) + 1e-12
+    con = equivalent_conicity(y, dr, amps[keep], e_m=E_HALF, r0_m=model.layout.r0_mean, strict=False)
+    # The band of the benchmark table (Annex F: +-min(0.05, 0.5 tan gamma_e); 0..0.010 where the
+    # reference is 0).
+    return CaseResult(
+        case=case,
+        amplitude_mm=ref.amplitude_mm[keep],
+        conicity=con.tan_gamma_e,
+        reference=ref.tan_gamma_e[keep],
+        lower=ref.lower[keep],
+        upper=ref.upper[keep],
+        y_m=y,
+        delta_r_m=dr,
+    )

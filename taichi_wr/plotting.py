@@ -1,0 +1,78 @@
+"""PNG plots of static contact results (matplotlib, Agg backend: no display needed)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from taichi_wr.layout import SIDE_NAMES
+
+
+def _pyplot():
+    import matplotlib  # noqa: PLC0415 - heavy import only when a plot is asked for
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt  # noqa: PLC0415
+
+    return plt
+
+
+def plot_contact_positions(path, result, title: str = "") -> Path:
+    """Contact position on each wheel profile versus lateral displacement, one colour per yaw.
+
+    Like the paper's Fig. 9: x = wheelset lateral displacement y [mm], y axis = contact position
+    in the wheel file's lateral coordinate [mm]; open markers = poses with more than one contact.
+    """
+    plt = _pyplot()
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), sharey=True)
+    wheel_mm = result.wheel_lateral_mm()
+    yaws = np.unique(result.yaw)
+    colours = plt.cm.viridis(np.linspace(0.0, 0.9, max(len(yaws), 1)))
+    for k, ax in enumerate(axes):
+        for colour, yaw in zip(colours, yaws):
+            sel = result.yaw == yaw
+            y = np.repeat(result.y[sel, None] * 1e3, result.valid.shape[2], axis=1)
+            valid = result.valid[sel, k]
+            multi = (result.n_contacts[sel, k] > 1)[:, None] & valid
+            single = valid & ~multi
+            ax.plot(y[single], wheel_mm[sel, k][single], ".", ms=3, color=colour, label=f"yaw {yaw * 1e3:.2f} mrad")
+            if multi.any():
+                ax.plot(y[multi], wheel_mm[sel, k][multi], "o", ms=5, mfc="none", color=colour)
+        ax.set_title(f"{SIDE_NAMES[k]} wheel")
+        ax.set_xlabel("wheelset lateral displacement y [mm] (left +)")
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("contact position on the wheel profile [mm]")
+    axes[0].legend(fontsize=7, loc="best")
+    fig.suptitle(f"{title}  (open circles: multi-point contact)" if title else "open circles: multi-point contact")
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def plot_delta_r(path, result, title: str = "") -> Path:
+    """Rolling radius difference r_left - r_right [mm] and roll [mrad] versus y, per yaw."""
+    plt = _pyplot()
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4.0))
+    for yaw in np.unique(result.yaw):
+        sel = result.yaw == yaw
+        ax1.plot(result.y[sel] * 1e3, result.delta_r[sel] * 1e3, lw=1, label=f"yaw {yaw * 1e3:.2f} mrad")
+        ax2.plot(result.y[sel] * 1e3, result.roll[sel] * 1e3, lw=1)
+    ax1.set_xlabel("y [mm]")
+    ax1.set_ylabel("delta r = r_left - r_right [mm]")
+    ax2.set_xlabel("y [mm]")
+    ax2.set_ylabel("roll [mrad]")
+    for ax in (ax1, ax2):
+        ax.grid(alpha=0.3)
+    ax1.legend(fontsize=7)
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path

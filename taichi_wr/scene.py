@@ -1,0 +1,307 @@
+"""Scene files: TOML case descriptions parsed into frozen dataclasses, strictly.
+
+Every table rejects unknown keys (naming the key, the table and the file) and checks each value's
+type; dotted overrides (``-o contact.single_point=true``) change one key. Lengths in scene files
+are in mm and angles in mrad, as their key names say; the loaders convert to SI.
+
+Example (``scenes/lma_fig9.toml``)::
+
+    [job]
+    kind = "geometry"            # "geometry" or "conicity"
+    name = "lma_fig9"
+
+    [profiles]
+    wheel = "../profiles/LMA_reconstructed.txt"
+    rail = "../profiles/MBench_UIC60_v3.prr"
+
+    [profiles.wheel_options]     # reader options of a plain y-z text file
+    z_up = false
+
+    [track]
+    gauge_depth_mm = 16.0
+    rail_cant = "file"
+
+    [poses]
+    y_mm = "0:12:0.05"
+    yaw_mrad = [0.0, 17.45, 26.18, 34.91]
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from taichi_wr.errors import ConfigError
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - exercised on Python 3.10 only
+    import tomli as tomllib
+
+
+@dataclass(frozen=True)
+class JobConfig:
+    """What to run.
+
+    Attributes:
+        kind: "geometry" (static contact study over a pose grid) or "conicity" (Delta-r(y) and
+            EN 15302 equivalent conicity).
+        name: case name; the default output folder is ``out/<name>``.
+        arch: Taichi arch, "cpu" (default) or "cuda".
+    """
+
+    kind: str = "geometry"
+    name: str = "case"
+    arch: str = "cpu"
+
+
+@dataclass(frozen=True)
+class ProfilesConfig:
+    """Profile files (paths relative to the scene file) and reader options.
+
+    ``wheel``/``rail`` set both sides; ``wheel_left`` etc. override one side. ``*_options`` are
+    passed to :func:`taichi_wr.profiles.read_profile` (e.g. ``z_up``, ``units``,
+    ``flange_side``, ``bounds = [ymin_mm, ymax_mm]``).
+    """
+
+    wheel: str = ""
+    rail: str = ""
+    wheel_left: str = ""
+    wheel_right: str = ""
+    rail_left: str = ""
+    rail_right: str = ""
+    wheel_options: dict = field(default_factory=dict)
+    rail_options: dict = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class TrackConfig:
+    """Track and wheelset layout (mm). Defaults: the Manchester benchmark / EN layout.
+
+    Attributes:
+        gauge_mm: 1435. gauge_depth_mm: 14 (Europe) or 16 (China).
+        rail_cant: "1/40", "1/20", "0" or "file" (the rail file is already canted).
+        flange_back_mm: 1360. tape_offset_mm: 70 (taping line from the flange back).
+        r0_mm: 460 nominal rolling radius; r0_left_mm / r0_right_mm override one wheel.
+        rail_y0_mm: 0 = gauge rule; > 0 places each rail origin at this distance from the centre.
+    """
+
+    gauge_mm: float = 1435.0
+    gauge_depth_mm: float = 14.0
+    rail_cant: str = "1/40"
+    flange_back_mm: float = 1360.0
+    tape_offset_mm: float = 70.0
+    r0_mm: float = 460.0
+    r0_left_mm: float = 0.0
+    r0_right_mm: float = 0.0
+    rail_y0_mm: float = 0.0
+
+
+@dataclass(frozen=True)
+class PosesConfig:
+    """Poses of a geometry study: a grid ``y_mm`` x ``yaw_mrad`` or a CSV file (y_mm,yaw_mrad).
+
+    ``y_mm`` is "START:STOP:STEP" (inclusive) or a list.
+    """
+
+    y_mm: typing.Any = "-10:10:0.5"
+    yaw_mrad: typing.Any = field(default_factory=lambda: [0.0])
+    file: str = ""
+
+
+@dataclass(frozen=True)
+class ContactConfig:
+    """Contact search settings.
+
+    Attributes:
+        n_points: wheel points per wheel (1200). spacing: "arc" or "lateral".
+        wheel_load_n: static wheel load for eps_d by the seed's eq 16-17 (70000 N: 14 t axle).
+        tread: "worn" (3.68 R^-0.115 e-8, the paper's choice) or "conical".
+        penetration_mm: eps_d given directly (overrides wheel_load_n when > 0).
+        single_point: C1 only (the paper's single-point method).
+        eps_t_mm: first-contact tolerance (1e-6 mm). eps_s: eq 19 slope difference (0.05).
+        wheel_smoothing, rail_smoothing: spline smoothing (0 = interpolating).
+    """
+
+    n_points: int = 1200
+    spacing: str = "arc"
+    wheel_load_n: float = 70000.0
+    tread: str = "worn"
+    penetration_mm: float = 0.0
+    single_point: bool = False
+    eps_t_mm: float = 1e-6
+    eps_s: float = 0.05
+    wheel_smoothing: float = 0.0
+    rail_smoothing: float = 0.0
+
+
+@dataclass(frozen=True)
+class ConicityConfig:
+    """Equivalent conicity settings (EN 15302 Annex B).
+
+    Attributes:
+        y_max_mm: Delta-r(y) is computed for |y| <= y_max_mm (10) at y_step_mm (0.1).
+        amplitudes_mm: "START:STOP:STEP" of wheelset amplitudes (1:7.5:0.1); amplitudes the
+            Delta-r range cannot hold are left out with a note.
+        e_mm: half the distance between the contact points (0 = the taping-line half distance).
+        zero_roll: compute Delta-r with the roll held at zero (default false: free roll).
+    """
+
+    y_max_mm: float = 10.0
+    y_step_mm: float = 0.1
+    amplitudes_mm: str = "1:7.5:0.1"
+    e_mm: float = 0.0
+    zero_roll: bool = False
+
+
+@dataclass(frozen=True)
+class OutputConfig:
+    """Where results go. ``dir`` "" = ``out/<job.name>`` (relative to the working directory)."""
+
+    dir: str = ""
+    csv: bool = True
+    plot: bool = True
+
+
+@dataclass(frozen=True)
+class Scene:
+    """A parsed scene file. ``path`` is the file it came from (profiles resolve against it)."""
+
+    job: JobConfig = field(default_factory=JobConfig)
+    profiles: ProfilesConfig = field(default_factory=ProfilesConfig)
+    track: TrackConfig = field(default_factory=TrackConfig)
+    poses: PosesConfig = field(default_factory=PosesConfig)
+    contact: ContactConfig = field(default_factory=ContactConfig)
+    conicity: ConicityConfig = field(default_factory=ConicityConfig)
+    output: OutputConfig = field(default_factory=OutputConfig)
+    path: str = ""
+
+    def resolve(self, relative: str) -> Path:
+        """A path from the scene file, relative to the scene file's folder."""
+        p = Path(relative)
+        if p.is_absolute() or not self.path:
+            return p
+        return Path(self.path).parent / p
+
+    def output_dir(self) -> Path:
+        return Path(self.output.dir) if self.output.dir else Path("out") / self.job.name
+
+
+_SECTION_TYPES = {
+    "job": JobConfig,
+    "profiles": ProfilesConfig,
+    "track": TrackConfig,
+    "poses": PosesConfig,
+    "contact": ContactConfig,
+    "conicity": ConicityConfig,
+    "output": OutputConfig,
+}
+_CHOICES = {
+    ("job", "kind"): ("geometry", "conicity"),
+    ("job", "arch"): ("cpu", "cuda"),
+    ("contact", "spacing"): ("arc", "lateral"),
+    ("contact", "tread"): ("worn", "conical"),
+}
+
+
+def _check_value(where: str, section: str, key: str, value, default):
+    """Type-check one value against the field's default; return it converted (int -> float)."""
+    name = f"[{section}] {key}"
+    if (section, key) in _CHOICES and value not in _CHOICES[(section, key)]:
+        raise ConfigError(f"{where}: {name} = {value!r}: expected one of {', '.join(_CHOICES[(section, key)])}")
+    if isinstance(default, bool):
+        if not isinstance(value, bool):
+            raise ConfigError(f"{where}: {name} = {value!r}: expected true or false")
+        return value
+    if isinstance(default, int):
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"{where}: {name} = {value!r}: expected an integer")
+        return value
+    if isinstance(default, float):
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise ConfigError(f"{where}: {name} = {value!r}: expected a finite number")
+        return float(value)
+    if isinstance(default, str):
+        if section == "track" and key == "rail_cant" and isinstance(value, (int, float)) and not isinstance(value, bool):
+            return str(value)
+        if not isinstance(value, str):
+            raise ConfigError(f"{where}: {name} = {value!r}: expected a string")
+        return value
+    if isinstance(default, dict):
+        if not isinstance(value, dict):
+            raise ConfigError(f"{where}: {name} = {value!r}: expected a table")
+        return dict(value)
+    # typing.Any fields (y_mm, yaw_mrad): a "START:STOP:STEP" string, a number or a list of numbers.
+    ok = isinstance(value, str) or (isinstance(value, (int, float)) and not isinstance(value, bool))
+    if isinstance(value, list):
+        ok = all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)
+    if not ok:
+        raise ConfigError(f"{where}: {name} = {value!r}: expected \"START:STOP:STEP\", a number or a list of numbers")
+    return value
+
+
+def _build_section(where: str, section: str, table) -> object:
+    cls = _SECTION_TYPES[section]
+    if not isinstance(table, dict):
+        raise ConfigError(f"{where}: [{section}] must be a table, got {table!r}")
+    defaults = cls()
+    names = [f.name for f in dataclasses.fields(cls)]
+    values = {}
+    for key, value in table.items():
+        if key not in names:
+            raise ConfigError(f"{where}: unknown key {key!r} in [{section}]; expected one of: {', '.join(names)}")
+        values[key] = _check_value(where, section, key, value, getattr(defaults, key))
+    return cls(**values)
+
+
+def scene_from_dict(data: dict, where: str = "<scene>", path: str = "") -> Scene:
+    """Build a :class:`Scene` from parsed TOML data, rejecting unknown tables and keys."""
+    if not isinstance(data, dict):
+        raise ConfigError(f"{where}: expected a TOML table at the top level")
+    sections = {}
+    for name, table in data.items():
+        if name not in _SECTION_TYPES:
+            raise ConfigError(f"{where}: unknown table [{name}]; expected one of: {', '.join(_SECTION_TYPES)}")
+        sections[name] = _build_section(where, name, table)
+    return Scene(**sections, path=path)
+
+
+def apply_overrides(data: dict, overrides, where: str = "-o") -> dict:
+    """Apply ``section.key=value`` overrides (value parsed as TOML, else taken as a string)."""
+    data = {k: dict(v) if isinstance(v, dict) else v for k, v in data.items()}
+    for item in overrides or ():
+        if "=" not in item:
+            raise ConfigError(f"{where} {item!r}: expected section.key=value")
+        dotted, raw = item.split("=", 1)
+        parts = dotted.strip().split(".")
+        if len(parts) != 2 or not all(parts):
+            raise ConfigError(f"{where} {item!r}: expected section.key=value (e.g. contact.single_point=true)")
+        try:
+            value = tomllib.loads(f"v = {raw.strip()}")["v"]
+        except tomllib.TOMLDecodeError:
+            value = raw.strip()
+        section, key = parts
+        data.setdefault(section, {})
+        if not isinstance(data[section], dict):
+            raise ConfigError(f"{where} {item!r}: [{section}] is not a table")
+        data[section][key] = value
+    return data
+
+
+def load_scene(path, overrides=()) -> Scene:
+    """Read a scene TOML file (and dotted overrides) into a :class:`Scene`."""
+    p = Path(path)
+    if not p.is_file():
+        raise ConfigError(f"{path}: scene file not found")
+    try:
+        data = tomllib.loads(p.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path}: not valid TOML ({exc})") from None
+    except UnicodeDecodeError:
+        raise ConfigError(f"{path}: not a UTF-8 text file") from None
+    data = apply_overrides(data, overrides)
+    return scene_from_dict(data, where=str(path), path=str(p))

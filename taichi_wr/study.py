@@ -1,0 +1,335 @@
+"""Jobs behind the command line: a static geometry study and a conicity study, from a Scene.
+
+Each job builds the contact model once, solves all poses (in chunks, with a progress bar for long
+grids), writes its CSV/PNG/summary files and returns a summary dict that the CLI prints.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from taichi_wr.errors import ConfigError, TaichiWRError
+from taichi_wr.geometry import ContactOptions, StaticContactResult, solve_static, static_penetration
+from taichi_wr.layout import TrackLayout, build_contact_model, parse_rail_cant
+from taichi_wr.profiles import read_profile
+from taichi_wr.scene import Scene
+
+#: Poses per kernel launch when a progress bar is shown.
+CHUNK = 512
+
+
+def parse_range(text, what: str) -> np.ndarray:
+    """ "START:STOP:STEP" (STOP included), a number, a comma list or a list -> float array."""
+    if isinstance(text, (int, float)) and not isinstance(text, bool):
+        return np.array([float(text)])
+    if isinstance(text, (list, tuple)):
+        values = np.array([float(v) for v in text])
+    else:
+        s = str(text).strip()
+        try:
+            if ":" in s:
+                parts = [float(p) for p in s.split(":")]
+            else:
+                values = np.array([float(p) for p in s.replace(";", ",").split(",") if p.strip()])
+        except ValueError:
+            raise ConfigError(f"{what}: {text!r}: expected START:STOP:STEP or a comma-separated list of numbers") from None
+        if ":" in s:
+            if len(parts) != 3:
+                raise ConfigError(f"{what}: {text!r}: expected START:STOP:STEP (three numbers)")
+            start, stop, step = parts
+            if not (step > 0 and stop >= start):
+                raise ConfigError(f"{what}: {text!r}: expected START:STOP:STEP with STEP > 0 and STOP >= START")
+            count = int(math.floor((stop - start) / step + 1e-9)) + 1
+            if count > 1_000_000:
+                raise ConfigError(f"{what}: {text!r} gives {count} values; at most 1000000")
+            values = start + step * np.arange(count)
+    if values.size == 0 or not np.all(np.isfinite(values)):
+        raise ConfigError(f"{what}: {text!r}: expected finite numbers")
+    return values
+
+
+def read_poses_csv(path) -> tuple[np.ndarray, np.ndarray]:
+    """Read a poses file with columns ``y_mm,yaw_mrad`` (header required). Returns mm, mrad."""
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"{path}: poses file not found")
+    ys, yaws = [], []
+    with path.open(newline="") as fh:
+        reader = csv.DictReader(fh)
+        missing = {"y_mm", "yaw_mrad"} - set(reader.fieldnames or ())
+        if missing:
+            raise ConfigError(f"{path}:1: poses file needs the columns y_mm,yaw_mrad (missing {', '.join(sorted(missing))})")
+        for line, row in enumerate(reader, start=2):
+            try:
+                y, yaw = float(row["y_mm"]), float(row["yaw_mrad"])
+            except (TypeError, ValueError):
+                raise ConfigError(f"{path}:{line}: expected numbers in y_mm,yaw_mrad, got {row['y_mm']!r},{row['yaw_mrad']!r}") from None
+            if not (math.isfinite(y) and math.isfinite(yaw)):
+                raise ConfigError(f"{path}:{line}: y_mm and yaw_mrad must be finite")
+            ys.append(y)
+            yaws.append(yaw)
+    if not ys:
+        raise ConfigError(f"{path}: the poses file has no rows")
+    return np.array(ys), np.array(yaws)
+
+
+def build_layout(scene: Scene) -> TrackLayout:
+    t = scene.track
+    r0 = t.r0_mm
+    return TrackLayout(
+        gauge=t.gauge_mm * 1e-3,
+        gauge_depth=t.gauge_depth_mm * 1e-3,
+        rail_cant=parse_rail_cant(t.rail_cant),
+        flange_back=t.flange_back_mm * 1e-3,
+        tape_offset=t.tape_offset_mm * 1e-3,
+        r0_left=(t.r0_left_mm or r0) * 1e-3,
+        r0_right=(t.r0_right_mm or r0) * 1e-3,
+        rail_y0=t.rail_y0_mm * 1e-3 if t.rail_y0_mm > 0 else None,
+    )
+
+
+def _reader_options(options: dict, where: str) -> dict:
+    allowed = {"units", "flange_side", "z_up", "bounds", "delimiter", "skip_header", "mirror_y", "mirror_z"}
+    out = {}
+    for key, value in options.items():
+        if key not in allowed:
+            raise ConfigError(f"{where}: unknown profile reader option {key!r}; expected one of: {', '.join(sorted(allowed))}")
+        out[key] = tuple(value) if key == "bounds" else value
+    return out
+
+
+def load_profiles(scene: Scene):
+    """(wheel_left, wheel_right, rail_left, rail_right) profiles of a scene."""
+    p = scene.profiles
+    out = []
+    for kind, left, right, both, options in (
+        ("wheel", p.wheel_left, p.wheel_right, p.wheel, p.wheel_options),
+        ("rail", p.rail_left, p.rail_right, p.rail, p.rail_options),
+    ):
+        opts = _reader_options(options, f"[profiles] {kind}_options")
+        pair = []
+        for side, path in (("left", left or both), ("right", right or both)):
+            if not path:
+                raise ConfigError(f"[profiles] {kind}: no {kind} profile given for the {side} side ({kind} = \"FILE\")")
+            pair.append(read_profile(scene.resolve(path), kind=kind, **opts))
+        out.append(pair)
+    (wl, wr), (rl, rr) = out
+    return wl, wr, rl, rr
+
+
+def contact_options(scene: Scene, layout: TrackLayout) -> ContactOptions:
+    c = scene.contact
+    if c.penetration_mm > 0:
+        approach = c.penetration_mm * 1e-3
+    else:
+        approach = static_penetration(c.wheel_load_n, layout.r0_mean, c.tread)
+    return ContactOptions(eps_t=c.eps_t_mm * 1e-3, approach=approach, eps_s=c.eps_s, single_point=c.single_point)
+
+
+def build_model(scene: Scene):
+    layout = build_layout(scene)
+    wl, wr, rl, rr = load_profiles(scene)
+    c = scene.contact
+    model = build_contact_model(
+        wl, wr, rl, rr, layout, n_points=c.n_points, spacing=c.spacing,
+        wheel_smoothing=c.wheel_smoothing, rail_smoothing=c.rail_smoothing,
+    )
+    return model, layout
+
+
+def pose_grid(scene: Scene) -> tuple[np.ndarray, np.ndarray]:
+    """Poses in SI: (y [m], yaw [rad]) - the grid y x yaw, yaw-major, or the poses file."""
+    if scene.poses.file:
+        y_mm, yaw_mrad = read_poses_csv(scene.resolve(scene.poses.file))
+    else:
+        y1 = parse_range(scene.poses.y_mm, "[poses] y_mm")
+        yaw1 = parse_range(scene.poses.yaw_mrad, "[poses] yaw_mrad")
+        yaw_mrad, y_mm = (a.ravel() for a in np.meshgrid(yaw1, y1, indexing="ij"))
+    if np.any(np.abs(y_mm) > 100):
+        raise ConfigError("[poses] y_mm: lateral displacements must lie within +-100 mm")
+    if np.any(np.abs(yaw_mrad) > 200):
+        raise ConfigError("[poses] yaw_mrad: yaw angles must lie within +-200 mrad")
+    return y_mm * 1e-3, yaw_mrad * 1e-3
+
+
+def solve_chunked(model, y, yaw, options, *, progress: bool = True, return_distance=False) -> StaticContactResult:
+    """:func:`solve_static` over chunks of CHUNK poses with a tqdm progress bar (stderr)."""
+    if len(y) <= CHUNK:
+        return solve_static(model, y, yaw, options, return_distance=return_distance)
+    from tqdm import tqdm  # noqa: PLC0415 - only needed for long runs
+
+    parts = []
+    with tqdm(total=len(y), unit="pose", desc="contact geometry", disable=not progress or None, leave=False) as bar:
+        for start in range(0, len(y), CHUNK):
+            sl = slice(start, start + CHUNK)
+            parts.append(solve_static(model, y[sl], yaw[sl], options, return_distance=return_distance))
+            bar.update(len(y[sl]))
+    return concatenate_results(model, parts)
+
+
+def concatenate_results(model, parts) -> StaticContactResult:
+    first = parts[0]
+    cat = lambda name: np.concatenate([getattr(p, name) for p in parts])  # noqa: E731
+    out = StaticContactResult(
+        model=model, y=cat("y"), yaw=cat("yaw"), roll=cat("roll"), dz=cat("dz"), status=cat("status"),
+        iterations=cat("iterations"), residual=cat("residual"), n_contacts=cat("n_contacts"),
+        overflow=cat("overflow"), c1=cat("c1"), dmin=cat("dmin"),
+        contact={k: np.concatenate([p.contact[k] for p in parts]) for k in first.contact},
+        valid=cat("valid"),
+        distance=cat("distance") if first.distance is not None else None,
+        distance_y=cat("distance_y") if first.distance_y is not None else None,
+    )
+    return out
+
+
+def geometry_summary(res: StaticContactResult) -> list[dict]:
+    """One row per yaw angle: poses, converged, multi-point poses per wheel, their y range, max Delta-r."""
+    rows = []
+    for yaw in np.unique(res.yaw):
+        sel = res.yaw == yaw
+        multi_l = sel & (res.n_contacts[:, 0] > 1)
+        multi_r = sel & (res.n_contacts[:, 1] > 1)
+        multi = multi_l | multi_r
+        y_multi = res.y[multi] * 1e3
+        rows.append({
+            "yaw_mrad": round(float(yaw) * 1e3, 6),
+            "poses": int(sel.sum()),
+            "converged": int((res.status[sel] == 0).sum()),
+            "multi_point_left": int(multi_l.sum()),
+            "multi_point_right": int(multi_r.sum()),
+            "multi_point_y_mm": [round(float(y_multi.min()), 4), round(float(y_multi.max()), 4)] if multi.any() else [],
+            "max_abs_delta_r_mm": round(float(np.max(np.abs(res.delta_r[sel]))) * 1e3, 6),
+        })
+    return rows
+
+
+def print_table(rows: list[dict], columns: list[str], out) -> None:
+    """A plain fixed-width table."""
+    cells = [[str(r[c]) for c in columns] for r in rows]
+    widths = [max(len(c), *(len(row[i]) for row in cells)) for i, c in enumerate(columns)]
+    print("  ".join(c.rjust(w) for c, w in zip(columns, widths)), file=out)
+    for row in cells:
+        print("  ".join(v.rjust(w) for v, w in zip(row, widths)), file=out)
+
+
+def _safe_write(fn, path: Path):
+    try:
+        return fn(path)
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot write ({exc.strerror or exc})") from None
+
+
+def run_geometry(scene: Scene, *, csv_path=None, plot_path=None, out_dir=None, progress=True) -> dict:
+    """Static contact study of a scene. Writes CSV / PNG / summary.json where asked."""
+    from taichi_wr import plotting  # noqa: PLC0415 - matplotlib only when plotting
+
+    y, yaw = pose_grid(scene)  # cheap checks first: bad poses fail before any profile work
+    model, layout = build_model(scene)
+    options = contact_options(scene, layout)
+    res = solve_chunked(model, y, yaw, options, progress=progress)
+    rows = geometry_summary(res)
+    written = {}
+    if out_dir is not None:
+        out_dir = Path(out_dir)
+        _safe_write(lambda p: p.mkdir(parents=True, exist_ok=True), out_dir)
+        csv_path = csv_path or (out_dir / "contacts.csv" if scene.output.csv else None)
+        plot_path = plot_path or (out_dir / "contact_positions.png" if scene.output.plot else None)
+    if csv_path:
+        written["csv"] = str(_safe_write(res.write_csv, Path(csv_path)))
+    if plot_path:
+        written["plot"] = str(_safe_write(lambda p: plotting.plot_contact_positions(p, res, title=scene.job.name), Path(plot_path)))
+        if out_dir is not None:
+            dr_png = out_dir / "delta_r.png"
+            written["delta_r_plot"] = str(_safe_write(lambda p: plotting.plot_delta_r(p, res, title=scene.job.name), dr_png))
+    summary = {
+        "job": "geometry",
+        "name": scene.job.name,
+        "poses": int(len(y)),
+        "n_points": model.n_points,
+        "approach_mm": options.approach * 1e3,
+        "single_point": options.single_point,
+        "status": res.status_summary(),
+        "by_yaw": rows,
+        "files": written,
+    }
+    if out_dir is not None:
+        written["summary"] = str(out_dir / "summary.json")
+        _safe_write(lambda p: p.write_text(json.dumps(summary, indent=2) + "\n"), out_dir / "summary.json")
+    summary["result"] = res
+    return summary
+
+
+def delta_r_function(scene: Scene, model, layout, *, progress=True):
+    """Delta-r(y) [m] on the conicity grid (yaw 0), with the result it came from."""
+    c = scene.conicity
+    if not (0 < c.y_step_mm <= 1.0 and 1.0 <= c.y_max_mm <= 50.0):
+        raise ConfigError("[conicity] y_step_mm must be in (0, 1] and y_max_mm in [1, 50]")
+    n = int(round(c.y_max_mm / c.y_step_mm))
+    y = np.arange(-n, n + 1) * c.y_step_mm * 1e-3
+    base = contact_options(scene, layout)
+    options = ContactOptions(eps_t=base.eps_t, approach=base.approach, eps_s=base.eps_s, single_point=True,
+                             roll=0.0 if c.zero_roll else None)
+    res = solve_chunked(model, y, np.zeros_like(y), options, progress=progress)
+    return y, res
+
+
+def run_conicity(scene: Scene, *, csv_path=None, plot_path=None, delta_r_csv=None, out_dir=None, progress=True) -> dict:
+    """Delta-r(y) and EN 15302 equivalent conicity of a scene's profile pair."""
+    from taichi_wr.conicity import equivalent_conicity, max_amplitude_m, plot_conicity, write_conicity_csv  # noqa: PLC0415
+
+    model, layout = build_model(scene)
+    y, res = delta_r_function(scene, model, layout, progress=progress)
+    bad = res.status != 0
+    if bad.any():
+        raise TaichiWRError(f"conicity: the contact search failed at y = {res.y[bad][0] * 1e3:.3f} mm ({res.status_summary()})")
+    dr = res.delta_r
+    amps = parse_range(scene.conicity.amplitudes_mm, "[conicity] amplitudes_mm") * 1e-3
+    if np.any(amps <= 0):
+        raise ConfigError("[conicity] amplitudes_mm: amplitudes must be positive")
+    a_max = max_amplitude_m(y, dr)
+    kept = amps[amps <= a_max + 1e-12]
+    dropped = amps.size - kept.size
+    if kept.size == 0:
+        raise ConfigError(f"[conicity] amplitudes_mm: none fits the Delta-r range (largest possible {a_max * 1e3:.3f} mm); increase y_max_mm")
+    e = scene.conicity.e_mm * 1e-3 if scene.conicity.e_mm > 0 else layout.tape_line_y
+    con = equivalent_conicity(y, dr, kept, e_m=e, r0_m=layout.r0_mean, strict=False)
+    written = {}
+    if out_dir is not None:
+        out_dir = Path(out_dir)
+        _safe_write(lambda p: p.mkdir(parents=True, exist_ok=True), out_dir)
+        csv_path = csv_path or (out_dir / "conicity.csv" if scene.output.csv else None)
+        delta_r_csv = delta_r_csv or (out_dir / "delta_r.csv" if scene.output.csv else None)
+        plot_path = plot_path or (out_dir / "conicity.png" if scene.output.plot else None)
+    if csv_path:
+        written["csv"] = str(_safe_write(lambda p: write_conicity_csv(p, con), Path(csv_path)))
+    if delta_r_csv:
+        def write_dr(p):
+            p.parent.mkdir(parents=True, exist_ok=True)
+            with p.open("w", newline="") as fh:
+                w = csv.writer(fh)
+                w.writerow(["y_mm", "delta_r_mm", "roll_rad"])
+                for yy, d, r in zip(y, dr, res.roll):
+                    w.writerow([f"{yy * 1e3:.6f}", f"{d * 1e3:.9f}", f"{r:.9e}"])
+            return p
+        written["delta_r_csv"] = str(_safe_write(write_dr, Path(delta_r_csv)))
+    if plot_path:
+        written["plot"] = str(_safe_write(lambda p: plot_conicity(p, y, dr, con, title=scene.job.name), Path(plot_path)))
+    rows = []
+    for a_mm in (1.0, 2.0, 3.0, 4.0, 5.0, 6.0):
+        i = np.flatnonzero(np.isclose(con.amplitudes_m * 1e3, a_mm))
+        if i.size:
+            rows.append({"amplitude_mm": a_mm, "tan_gamma_e": round(float(con.tan_gamma_e[i[0]]), 4),
+                         "wavelength_m": round(float(con.wavelength_m[i[0]]), 3), "status": str(con.status[i[0]])})
+    summary = {"job": "conicity", "name": scene.job.name, "amplitudes": int(kept.size), "amplitudes_left_out": int(dropped),
+               "max_amplitude_mm": a_max * 1e3, "e_mm": e * 1e3, "table": rows, "files": written}
+    if out_dir is not None:
+        written["summary"] = str(out_dir / "summary.json")
+        _safe_write(lambda p: p.write_text(json.dumps(summary, indent=2) + "\n"), out_dir / "summary.json")
+    summary["result"] = con
+    summary["delta_r"] = (y, dr)
+    return summary

@@ -1,0 +1,127 @@
+"""Command line: contracts (commands, options, CSV columns), every scene file, clear errors."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import pytest
+
+from taichi_wr.cli import main
+from taichi_wr.geometry import CSV_COLUMNS
+
+ROOT = Path(__file__).resolve().parent.parent
+PROFILES = ROOT / "profiles"
+SCENES = sorted((ROOT / "scenes").glob("*.toml"))
+
+
+def _rows(path):
+    with Path(path).open(newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+def _run(argv, capsys):
+    code = main([str(a) for a in argv])
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def test_csv_columns_are_the_contract():
+    assert CSV_COLUMNS == tuple(
+        "pose,y_mm,yaw_mrad,roll_rad,dz_mm,side,n_contacts,contact,wheel_y_mm,rail_y_mm,"
+        "rolling_radius_mm,contact_angle_rad,gap_mm".split(",")
+    )
+
+
+def test_geometry_command_writes_csv_and_plot(tmp_path, capsys):
+    out_csv, out_png = tmp_path / "g.csv", tmp_path / "g.png"
+    code, out, err = _run(["geometry", "--wheel", PROFILES / "MBench_S1002_v3.prw", "--rail", PROFILES / "MBench_UIC60_v3.prr",
+                           "--rail-cant", "file", "--y", "-2:2:1", "--yaw", "0,5", "--n-points", "600",
+                           "--csv", out_csv, "--plot", out_png, "--quiet"], capsys)
+    assert code == 0, err
+    assert "yaw_mrad" in out and "multi_point_left" in out
+    rows = _rows(out_csv)
+    assert tuple(rows[0].keys()) == CSV_COLUMNS
+    assert {r["pose"] for r in rows} == {str(i) for i in range(10)}
+    assert {r["side"] for r in rows} == {"left", "right"}
+    # Pose order is the input order: yaw-major grid, y ascending.
+    assert [float(r["y_mm"]) for r in rows if r["side"] == "left"][:5] == [-2.0, -1.0, 0.0, 1.0, 2.0]
+    assert out_png.stat().st_size > 10_000
+
+
+def test_geometry_poses_file_and_single_point(tmp_path, capsys):
+    poses = tmp_path / "poses.csv"
+    poses.write_text("y_mm,yaw_mrad\n0,0\n5,-3\n-7.5,10\n")
+    out_csv = tmp_path / "p.csv"
+    code, out, err = _run(["geometry", "--wheel", PROFILES / "MBench_S1002_v3.prw", "--rail", PROFILES / "MBench_UIC60_v3.prr",
+                           "--rail-cant", "file", "--poses", poses, "--single-point", "--n-points", "600",
+                           "--csv", out_csv], capsys)
+    assert code == 0, err
+    rows = _rows(out_csv)
+    assert len(rows) == 6 and all(r["n_contacts"] == "1" for r in rows)
+    assert [r["yaw_mrad"] for r in rows[::2]] == ["0.000000", "-3.000000", "10.000000"]
+
+
+def test_conicity_command(tmp_path, capsys):
+    code, out, err = _run(["conicity", "--wheel", PROFILES / "MBench_S1002_v3.prw", "--rail", PROFILES / "MBench_UIC60_v3.prr",
+                           "--rail-cant", "file", "--n-points", "800", "--y-step", "0.1", "--amplitudes", "1:4:0.5",
+                           "--csv", tmp_path / "c.csv", "--delta-r-csv", tmp_path / "dr.csv", "--plot", tmp_path / "c.png"], capsys)
+    assert code == 0, err
+    rows = _rows(tmp_path / "c.csv")
+    assert list(rows[0]) == ["amplitude_mm", "tan_gamma_e", "wavelength_m"]
+    assert len(rows) == 7
+    assert all(0.05 < float(r["tan_gamma_e"]) < 0.6 for r in rows)
+    dr = _rows(tmp_path / "dr.csv")
+    assert list(dr[0]) == ["y_mm", "delta_r_mm", "roll_rad"] and len(dr) == 201
+
+
+@pytest.mark.parametrize("scene", SCENES, ids=[s.stem for s in SCENES])
+def test_every_scene_runs(scene, tmp_path, capsys):
+    """Each scene file runs end to end on a few poses (CI smoke test of the shipped cases)."""
+    overrides = ["-o", "contact.n_points=400"]
+    text = scene.read_text()
+    if 'kind = "conicity"' in text:
+        overrides += ["-o", "conicity.y_step_mm=0.2", "-o", 'conicity.amplitudes_mm="1:3:1"']
+    elif "file =" not in text:
+        overrides += ["-o", 'poses.y_mm="0:2:1"']
+    code, out, err = _run(["run", scene, "--out", tmp_path / "out", "--quiet", *overrides], capsys)
+    assert code == 0, err
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summary["name"] == scene.stem
+    for path in summary["files"].values():
+        assert Path(path).is_file()
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["geometry", "--wheel", "nope.prw", "--rail", PROFILES / "MBench_UIC60_v3.prr"], "nope.prw: file not found"),
+        (["geometry", "--wheel", PROFILES / "MBench_S1002_v3.prw", "--rail", PROFILES / "MBench_UIC60_v3.prr", "--y", "3:1:1"],
+         "STOP >= START"),
+        (["geometry", "--wheel", PROFILES / "MBench_S1002_v3.prw", "--rail", PROFILES / "MBench_UIC60_v3.prr", "--rail-cant", "1/3"],
+         "rail-cant"),
+        (["geometry", "--wheel", PROFILES / "LMA_reconstructed.txt", "--rail", PROFILES / "MBench_UIC60_v3.prr"], "z_up"),
+        (["geometry", "--wheel", PROFILES / "MBench_UIC60_v3.prr", "--rail", PROFILES / "MBench_UIC60_v3.prr"], "wheel"),
+        (["geometry", "--rail", PROFILES / "MBench_UIC60_v3.prr"], "no wheel profile"),
+        (["run", "does_not_exist.toml"], "scene file not found"),
+        (["run", ROOT / "scenes" / "lma_fig9.toml", "-o", "contact.n_pointz=3"], "unknown key 'n_pointz' in [contact]"),
+        (["run", ROOT / "scenes" / "lma_fig9.toml", "-o", "contact.n_points=many"], "expected an integer"),
+        (["run", ROOT / "scenes" / "lma_fig9.toml", "-o", "contact.tread=new"], "expected one of worn, conical"),
+    ],
+)
+def test_bad_input_gives_one_clear_error_line(argv, message, capsys):
+    code, out, err = _run(argv, capsys)
+    assert code == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("taichi-wr: error:"), err
+    assert message in lines[0]
+
+
+def test_bad_poses_file_names_file_and_line(tmp_path, capsys):
+    poses = tmp_path / "poses.csv"
+    poses.write_text("y_mm,yaw_mrad\n0,0\n1,abc\n")
+    code, out, err = _run(["geometry", "--wheel", PROFILES / "MBench_S1002_v3.prw", "--rail", PROFILES / "MBench_UIC60_v3.prr",
+                           "--poses", poses], capsys)
+    assert code == 2
+    assert f"{poses}:3:" in err
