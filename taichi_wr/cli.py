@@ -146,11 +146,8 @@ def cmd_run(args, out) -> int:
     from taichi_wr.scene import load_scene  # noqa: PLC0415
     from taichi_wr.study import run_conicity, run_geometry  # noqa: PLC0415
 
-    scene = load_scene(args.scene, args.override)
-    if args.arch:
-        from taichi_wr.scene import apply_overrides  # noqa: PLC0415, F401
-
-        scene = load_scene(args.scene, [*args.override, f"job.arch={args.arch!r}".replace("'", '"')])
+    overrides = [*args.override, *([f'job.arch="{args.arch}"'] if args.arch else [])]
+    scene = load_scene(args.scene, overrides)
     out_dir = Path(args.out) if args.out else scene.output_dir()
     _start_runtime(scene)
     if scene.job.kind == "geometry":

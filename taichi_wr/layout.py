@@ -32,9 +32,11 @@ SIDE_SIGNS = (1.0, -1.0)
 #: Columns of the wheel table, last axis of :attr:`ContactModel.wheel`.
 WHEEL_ETA, WHEEL_R, WHEEL_TAND, WHEEL_SLOPE, WHEEL_CURV, WHEEL_U = range(6)
 WHEEL_NCOL = 6
-#: Columns of the rail table, last axis of :attr:`ContactModel.rail`.
-RAIL_Z, RAIL_DZDQ, RAIL_CURV = range(3)
-RAIL_NCOL = 3
+#: Columns of the rail table, last axis of :attr:`ContactModel.rail`: height, slope and curvature
+#: at node j, and the cubic coefficients C2, C3 of the Hermite cell [j, j+1] in the local
+#: coordinate t in [0, 1]: z(t) = z_j + t (dq dzdq_j + t (C2_j + t C3_j)).
+RAIL_Z, RAIL_DZDQ, RAIL_CURV, RAIL_C2, RAIL_C3 = range(5)
+RAIL_NCOL = 5
 #: Columns of the rail grid description, last axis of :attr:`ContactModel.rail_grid`.
 GRID_Q0, GRID_DQ, GRID_N = range(3)
 
@@ -158,7 +160,8 @@ class ContactModel:
 
     Attributes:
         wheel: (P, 2, n, 6) wheel points per side [eta m, R m, tan delta, dh/du, curvature 1/m, u m].
-        rail: (P, 2, nt, 3) rail table per side [z m, dz/dq, curvature 1/m] on a uniform q grid.
+        rail: (P, 2, nt, 5) rail table per side [z m, dz/dq, curvature 1/m, C2 m, C3 m] on a
+            uniform q grid (C2, C3: cubic Hermite cell coefficients, see RAIL_C2).
         rail_grid: (P, 2, 3) [q0 m, dq m, number of valid nodes].
         layout: the :class:`TrackLayout`.
         wheel_profiles, rail_profiles: the (left, right) canonical profiles (for output mapping).
@@ -241,7 +244,12 @@ def _rail_table(spline: ProfileSpline, placement: RailPlacement, step: float):
     h, dh = spline.height(u), spline.slope(u)
     z = u * s + h * c + placement.z_shift
     dzdq = (s + dh * c) / (c - dh * s)
-    table = np.stack([z, dzdq, spline.curvature(u)], axis=-1)
+    m = dzdq * step
+    c2 = np.zeros(nt)
+    c3 = np.zeros(nt)
+    c2[:-1] = 3.0 * (z[1:] - z[:-1]) - 2.0 * m[:-1] - m[1:]
+    c3[:-1] = 2.0 * (z[:-1] - z[1:]) + m[:-1] + m[1:]
+    table = np.stack([z, dzdq, spline.curvature(u), c2, c3], axis=-1)
     return table, q0, step
 
 

@@ -84,8 +84,9 @@ class ContactOptions:
             distance function counts as a contact (static: the C1 penetration of eq 16).
         eps_s: wheel-slope difference that keeps two coplanar contacts apart (eq 19).
         single_point: report C1 only (the paper's single-point method).
-        roll_bracket: initial roll bracket +-[rad]; widened up to 4x when it does not bracket.
-        max_iter: roll-iteration limit.
+        roll_bracket: largest first step of the roll search from theta = 0 [rad]; the search for a
+            sign change goes out to 4 x roll_bracket (0.2 rad) before reporting "no bracket".
+        max_iter: limit on residual evaluations of the roll iteration (bracketing included).
         roll: None (default) to find the roll by the iteration of eq 6; a number [rad] prescribes
             it (no iteration; the wheelset is lowered by the mean of the two dmin, so the residual
             |dmin_l - dmin_r| is reported, not driven to zero). Useful for zero-roll conventions.

@@ -54,6 +54,8 @@ from taichi_wr.layout import (
     GRID_DQ,
     GRID_N,
     GRID_Q0,
+    RAIL_C2,
+    RAIL_C3,
     RAIL_CURV,
     RAIL_DZDQ,
     RAIL_Z,
@@ -76,28 +78,64 @@ def side_sign(k: ti.i32) -> ti.f64:
 
 @ti.func
 def axle_direction(roll: ti.f64, yaw: ti.f64):
-    """Direction cosines (lx, ly, lz) of the axle at roll theta and yaw psi (eq 3)."""
-    return ti.Vector([-ti.cos(roll) * ti.sin(yaw), ti.cos(roll) * ti.cos(yaw), ti.sin(roll)])
+    """Direction cosines of the axle at roll theta and yaw psi (eq 3), with per-pose constants.
+
+    Returns the vector (lx, ly, lz, lx^2, 1 / (ly^2 + lz^2)): the tracing line needs no sin/cos
+    and no division per wheel point.
+    """
+    lx = -ti.cos(roll) * ti.sin(yaw)
+    ly = ti.cos(roll) * ti.cos(yaw)
+    lz = ti.sin(roll)
+    return ti.Vector([lx, ly, lz, lx * lx, 1.0 / (ly * ly + lz * lz)])
 
 
 @ti.func
 def tracing_point(eta: ti.f64, radius: ti.f64, tand: ti.f64, axle: ti.template()):
     """Eq 4-5: offset (px, py, pz) of the candidate contact point of one wheel circle, and ok.
 
-    ``axle`` is :func:`axle_direction` of the pose (hoisted: one sin/cos per pose, not per point).
+    ``axle`` is :func:`axle_direction` of the pose (hoisted out of the loop over wheel points).
     """
     lx = axle[0]
     ly = axle[1]
     lz = axle[2]
-    s2 = ly * ly + lz * lz
-    arg = s2 - tand * tand * lx * lx
+    lx2 = axle[3]
+    inv_s2 = axle[4]
+    arg = 1.0 / inv_s2 - tand * tand * lx2
     ok = arg >= 0.0
-    a0 = eta - radius * tand * lx * lx / s2
-    b0 = radius * ti.sqrt(ti.max(arg, 0.0)) / s2
+    a0 = eta - radius * tand * lx2 * inv_s2
+    b0 = radius * ti.sqrt(ti.max(arg, 0.0)) * inv_s2
     px = lx * (eta + radius * tand)
     py = ly * a0 + lz * b0
     pz = lz * a0 - ly * b0
     return px, py, pz, ok
+
+
+@ti.func
+def rail_cell(grid: ti.template(), p: ti.i32, k: ti.i32, q: ti.f64):
+    """Table cell j, local coordinate t in [0, 1] and inside flag of outward position q."""
+    q0 = grid[p, k, GRID_Q0]
+    dq = grid[p, k, GRID_DQ]
+    nv = ti.cast(grid[p, k, GRID_N], ti.i32)
+    s = (q - q0) * (1.0 / dq)
+    inside = (s >= 0.0) and (s <= ti.cast(nv - 1, ti.f64))
+    # Truncation of the clamped s is its floor; outside the table the clamp keeps j valid.
+    j = ti.cast(ti.min(ti.max(s, 0.0), ti.cast(nv - 2, ti.f64)), ti.i32)
+    t = 0.0
+    if inside:
+        t = s - ti.cast(j, ti.f64)
+    return j, t, dq, inside
+
+
+@ti.func
+def rail_z(rail: ti.template(), grid: ti.template(), p: ti.i32, k: ti.i32, q: ti.f64):
+    """Rail height only (the hot path of the distance function): (z, inside).
+
+    Horner form of the cell's cubic Hermite polynomial with precomputed coefficients.
+    """
+    j, t, dq, inside = rail_cell(grid, p, k, q)
+    b = rail[p, k, j, RAIL_DZDQ] * dq
+    z = rail[p, k, j, RAIL_Z] + t * (b + t * (rail[p, k, j, RAIL_C2] + t * rail[p, k, j, RAIL_C3]))
+    return z, inside
 
 
 @ti.func
@@ -106,23 +144,12 @@ def rail_height(rail: ti.template(), grid: ti.template(), p: ti.i32, k: ti.i32, 
 
     Returns (z, dz/dq, curvature, inside).
     """
-    q0 = grid[p, k, GRID_Q0]
-    dq = grid[p, k, GRID_DQ]
-    nv = ti.cast(grid[p, k, GRID_N], ti.i32)
-    s = (q - q0) / dq
-    inside = (s >= 0.0) and (s <= ti.cast(nv - 1, ti.f64))
-    j = ti.min(ti.max(ti.cast(ti.floor(s), ti.i32), 0), nv - 2)
-    t = 0.0
-    if inside:
-        t = s - ti.cast(j, ti.f64)
-    z0 = rail[p, k, j, RAIL_Z]
-    z1 = rail[p, k, j + 1, RAIL_Z]
-    m0 = rail[p, k, j, RAIL_DZDQ] * dq
-    m1 = rail[p, k, j + 1, RAIL_DZDQ] * dq
-    t2 = t * t
-    t3 = t2 * t
-    z = (2 * t3 - 3 * t2 + 1) * z0 + (t3 - 2 * t2 + t) * m0 + (-2 * t3 + 3 * t2) * z1 + (t3 - t2) * m1
-    dz = ((6 * t2 - 6 * t) * z0 + (3 * t2 - 4 * t + 1) * m0 + (-6 * t2 + 6 * t) * z1 + (3 * t2 - 2 * t) * m1) / dq
+    j, t, dq, inside = rail_cell(grid, p, k, q)
+    b = rail[p, k, j, RAIL_DZDQ] * dq
+    c2 = rail[p, k, j, RAIL_C2]
+    c3 = rail[p, k, j, RAIL_C3]
+    z = rail[p, k, j, RAIL_Z] + t * (b + t * (c2 + t * c3))
+    dz = (b + t * (2.0 * c2 + 3.0 * t * c3)) * (1.0 / dq)
     curv = (1 - t) * rail[p, k, j, RAIL_CURV] + t * rail[p, k, j + 1, RAIL_CURV]
     return z, dz, curv, inside
 
@@ -143,7 +170,7 @@ def point_gap(
 ) -> ti.f64:
     """Distance function dz of wheel point i of side k at a pose (eq 8); BIG where no rail below."""
     px, py, pz, ok = tracing_point(wheel[p, k, i, WHEEL_ETA], wheel[p, k, i, WHEEL_R], wheel[p, k, i, WHEEL_TAND], axle)
-    zr, dzdq, curv, inside = rail_height(rail, grid, p, k, side_sign(k) * (y + py - rail_dy))
+    zr, inside = rail_z(rail, grid, p, k, side_sign(k) * (y + py - rail_dy))
     gap = BIG
     if ok and inside:
         gap = zc + pz - (zr + rail_dz)
@@ -406,15 +433,142 @@ def roll_residual(
     return d[0] - d[1], d, idx, frac
 
 
+@ti.func
+def solve_roll(
+    wheel: ti.template(),
+    rail: ti.template(),
+    grid: ti.template(),
+    p: ti.i32,
+    y: ti.f64,
+    zc0: ti.f64,
+    yaw: ti.f64,
+    eps_t: ti.f64,
+    roll_slope: ti.f64,
+    roll_bracket: ti.f64,
+    max_eval: ti.i32,
+    prescribed_roll: ti.i32,
+    roll_value: ti.f64,
+):
+    """First contact by roll iteration (eq 6): theta with |dmin_l - dmin_r| <= eps_t.
+
+    One residual evaluation per step of a small state machine (one call site keeps compile time
+    down): phase 0 evaluates theta = 0 (or the prescribed roll); phase 1 steps from there by the
+    linear estimate -f / roll_slope (roll_slope ~ distance between the contacts), doubling the step
+    until the sign changes (|theta| <= 4 roll_bracket); phase 2 is Illinois (modified regula falsi)
+    with a bisection whenever the bracket has not halved in three steps. The last evaluation is the
+    answer, so its per-side minima are returned without re-evaluation.
+
+    Returns (theta, status, evaluations, |residual|, dmin (2,), index (2,), t (2,)).
+    """
+    limit = 4.0 * roll_bracket
+    phase = 0
+    status = STATUS_OK
+    done = False
+    n_eval = 0
+    theta = 0.0
+    resid = BIG
+    d_last = ti.Vector([BIG, BIG])
+    i_last = ti.Vector([0, 0])
+    t_last = ti.Vector([0.0, 0.0])
+    a = 0.0
+    fa = 0.0
+    step_len = 0.0
+    lo = 0.0
+    hi = 0.0
+    f_lo = 0.0
+    f_hi = 0.0
+    last_side = 0
+    width_ref = 0.0
+    k_illinois = 0
+    bisect = False
+    for _step in range(max_eval):
+        if not done:
+            th = 0.0
+            bisect = False
+            if phase == 0:
+                if prescribed_roll == 1:
+                    th = roll_value
+            elif phase == 1:
+                th = ti.min(ti.max(a + step_len, -limit), limit)
+            else:
+                left = ti.min(lo, hi)
+                right = ti.max(lo, hi)
+                denom = f_hi - f_lo
+                cand = 0.5 * (lo + hi)
+                safe = ti.abs(denom) > 0.0
+                if safe:
+                    cand = (lo * f_hi - hi * f_lo) / denom
+                bisect = (not safe) or (not (cand > left)) or (not (cand < right)) or (ti.abs(f_lo) >= BIG * 0.5) or (
+                    ti.abs(f_hi) >= BIG * 0.5
+                )
+                if k_illinois % 3 == 2:
+                    if right - left > 0.5 * width_ref:
+                        bisect = True
+                    width_ref = right - left
+                k_illinois += 1
+                th = cand
+                if bisect:
+                    th = 0.5 * (lo + hi)
+            fv, d_last, i_last, t_last = roll_residual(wheel, rail, grid, p, y, zc0, th, yaw)
+            n_eval += 1
+            theta = th
+            resid = ti.abs(fv)
+            if phase == 0 and prescribed_roll == 1:
+                done = True
+            elif resid <= eps_t:
+                done = True
+            elif phase == 0:
+                a = th
+                fa = fv
+                step_len = ti.min(ti.max(-fv / roll_slope, -roll_bracket), roll_bracket)
+                phase = 1
+            elif phase == 1:
+                if (fv > 0.0 and fa < 0.0) or (fv < 0.0 and fa > 0.0):
+                    if fv > 0.0:
+                        lo, f_lo, hi, f_hi = a, fa, th, fv
+                    else:
+                        lo, f_lo, hi, f_hi = th, fv, a, fa
+                    width_ref = ti.abs(hi - lo)
+                    phase = 2
+                elif ti.abs(th) >= limit:
+                    status = STATUS_NO_BRACKET
+                    done = True
+                else:
+                    a = th
+                    fa = fv
+                    step_len *= 2.0
+            else:
+                if fv > 0.0:
+                    if last_side == 1 and not bisect:
+                        f_lo *= 0.5
+                    hi = th
+                    f_hi = fv
+                    last_side = 1
+                else:
+                    if last_side == -1 and not bisect:
+                        f_hi *= 0.5
+                    lo = th
+                    f_lo = fv
+                    last_side = -1
+                if ti.abs(hi - lo) <= 1e-15:
+                    done = True
+    if prescribed_roll == 0 and status == STATUS_OK and resid > eps_t:
+        status = STATUS_NOT_CONVERGED
+    if d_last[0] >= BIG or d_last[1] >= BIG:
+        status = STATUS_NO_CONTACT
+    return theta, status, n_eval, resid, d_last, i_last, t_last
+
+
 @ti.kernel
 def kernel_static_contact(
     # Params:
     wheel: _NDF,  # (P, 2, n, 6)
-    rail: _NDF,  # (P, 2, nt, 3)
+    rail: _NDF,  # (P, 2, nt, 5)
     grid: _NDF,  # (P, 2, 3)
     zc0_in: ti.f64,
     eps_t: ti.f64,
     eps_s: ti.f64,
+    roll_slope: ti.f64,
     roll_bracket: ti.f64,
     max_iter: ti.i32,
     single_point: ti.i32,
@@ -440,99 +594,10 @@ def kernel_static_contact(
         yaw = yaw_in[b]
         approach = approach_in[b % n_app]
         zc0 = zc0_in
-        status = STATUS_OK
-        lo = -roll_bracket
-        hi = roll_bracket
-        f_lo = 0.0
-        f_hi = 0.0
-        no_left = 0
-        no_right = 0
-        bracketed = False
-        # Bracket the root; widen 0.05 -> 0.1 -> 0.2 rad when the ends do not bracket it.
-        for attempt in range(3):
-            if prescribed_roll == 0 and (attempt == 0 or not bracketed):
-                if attempt > 0:
-                    lo *= 2.0
-                    hi *= 2.0
-                no_left = 1
-                no_right = 1
-                for e in range(2):
-                    th_e = lo
-                    if e == 1:
-                        th_e = hi
-                    fe, de, ie, te = roll_residual(wheel, rail, grid, p, y, zc0, th_e, yaw)
-                    if de[0] < BIG:
-                        no_left = 0
-                    if de[1] < BIG:
-                        no_right = 0
-                    if e == 0:
-                        f_lo = fe
-                    else:
-                        f_hi = fe
-                bracketed = f_lo <= 0.0 and f_hi >= 0.0
-        if not bracketed:
-            status = STATUS_NO_BRACKET
-        if no_left == 1 or no_right == 1:
-            status = STATUS_NO_CONTACT
-        theta = hi
-        resid = ti.abs(f_hi)
-        if ti.abs(f_lo) <= ti.abs(f_hi):
-            theta = lo
-            resid = ti.abs(f_lo)
-        done = (not bracketed) or (resid <= eps_t)
-        if prescribed_roll == 1:
-            # Prescribed roll: no iteration; both wheels are lowered by the mean of their dmin.
-            status = STATUS_OK
-            theta = roll_value
-            done = True
-        iters = 0
-        last_side = 0
-        width_ref = hi - lo
-        for it in range(max_iter):
-            if not done:
-                iters += 1
-                denom = f_hi - f_lo
-                cand = 0.5 * (lo + hi)
-                safe = ti.abs(denom) > 0.0
-                if safe:
-                    cand = (lo * f_hi - hi * f_lo) / denom
-                bisect = (not safe) or (not (cand > lo)) or (not (cand < hi)) or (ti.abs(f_lo) >= BIG * 0.5) or (
-                    ti.abs(f_hi) >= BIG * 0.5
-                )
-                if it % 3 == 2:
-                    if hi - lo > 0.5 * width_ref:
-                        bisect = True
-                    width_ref = hi - lo
-                th = cand
-                if bisect:
-                    th = 0.5 * (lo + hi)
-                fv, dv, iv, tv = roll_residual(wheel, rail, grid, p, y, zc0, th, yaw)
-                theta = th
-                resid = ti.abs(fv)
-                if resid <= eps_t:
-                    done = True
-                else:
-                    if fv > 0.0:
-                        if last_side == 1 and not bisect:
-                            f_lo *= 0.5
-                        hi = th
-                        f_hi = fv
-                        last_side = 1
-                    else:
-                        if last_side == -1 and not bisect:
-                            f_hi *= 0.5
-                        lo = th
-                        f_lo = fv
-                        last_side = -1
-                    if hi - lo <= 1e-15:
-                        done = True
-        f_fin, d_fin, i_fin, t_fin = roll_residual(wheel, rail, grid, p, y, zc0, theta, yaw)
-        if prescribed_roll == 1:
-            resid = ti.abs(f_fin)
-            if d_fin[0] >= BIG or d_fin[1] >= BIG:
-                status = STATUS_NO_CONTACT
-        elif status == STATUS_OK and resid > eps_t:
-            status = STATUS_NOT_CONVERGED
+        theta, status, n_eval, resid, d_fin, i_fin, t_fin = solve_roll(
+            wheel, rail, grid, p, y, zc0, yaw, eps_t, roll_slope, roll_bracket, max_iter, prescribed_roll, roll_value
+        )
+        iters = n_eval
         dl = d_fin[0]
         dr = d_fin[1]
         zc = zc0 - 0.5 * (dl + dr)

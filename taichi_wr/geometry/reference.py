@@ -56,6 +56,8 @@ from taichi_wr.layout import (
     GRID_DQ,
     GRID_N,
     GRID_Q0,
+    RAIL_C2,
+    RAIL_C3,
     RAIL_CURV,
     RAIL_DZDQ,
     RAIL_Z,
@@ -85,11 +87,12 @@ def tracing_line(eta, radius, tan_delta, roll, yaw):
     lx = -np.cos(roll) * np.sin(yaw)
     ly = np.cos(roll) * np.cos(yaw)
     lz = np.sin(roll)
-    s2 = ly * ly + lz * lz
-    arg = s2 - tan_delta * tan_delta * lx * lx
+    lx2 = lx * lx
+    inv_s2 = 1.0 / (ly * ly + lz * lz)
+    arg = 1.0 / inv_s2 - tan_delta * tan_delta * lx2
     valid = arg >= 0.0
-    a0 = eta - radius * tan_delta * lx * lx / s2
-    b0 = radius * np.sqrt(np.where(valid, arg, 0.0)) / s2
+    a0 = eta - radius * tan_delta * lx2 * inv_s2
+    b0 = radius * np.sqrt(np.where(valid, arg, 0.0)) * inv_s2
     px = lx * (eta + radius * tan_delta)
     py = ly * a0 + lz * b0
     pz = lz * a0 - ly * b0
@@ -100,22 +103,23 @@ def rail_lookup(table, grid, q):
     """Cubic Hermite interpolation of a rail table at outward positions q.
 
     Args:
-        table: (nt, 3) [z, dz/dq, curvature]; grid: (3,) [q0, dq, n_valid]; q: any shape [m].
+        table: (nt, 5) rail table (see taichi_wr.layout.RAIL_C2); grid: (3,) [q0, dq, n_valid];
+            q: any shape [m].
 
     Returns:
         (z, dzdq, curvature, valid) with valid False outside the tabulated extent.
     """
     q0, dq, nv = grid[GRID_Q0], grid[GRID_DQ], int(grid[GRID_N])
-    s = (q - q0) / dq
+    s = (q - q0) * (1.0 / dq)
     valid = (s >= 0.0) & (s <= nv - 1)
-    j = np.clip(np.floor(s), 0, nv - 2).astype(np.int64)
+    j = np.minimum(np.maximum(s, 0.0), nv - 2.0).astype(np.int64)
     t = np.where(valid, s - j, 0.0)
-    z0, z1 = table[j, RAIL_Z], table[j + 1, RAIL_Z]
-    m0, m1 = table[j, RAIL_DZDQ] * dq, table[j + 1, RAIL_DZDQ] * dq
-    t2, t3 = t * t, t * t * t
-    z = (2 * t3 - 3 * t2 + 1) * z0 + (t3 - 2 * t2 + t) * m0 + (-2 * t3 + 3 * t2) * z1 + (t3 - t2) * m1
-    dz = ((6 * t2 - 6 * t) * z0 + (3 * t2 - 4 * t + 1) * m0 + (-6 * t2 + 6 * t) * z1 + (3 * t2 - 2 * t) * m1) / dq
-    curv = (1 - t) * table[j, RAIL_CURV] + t * table[j + 1, RAIL_CURV]
+    cell = table[j]
+    b = cell[..., RAIL_DZDQ] * dq
+    c2, c3 = cell[..., RAIL_C2], cell[..., RAIL_C3]
+    z = cell[..., RAIL_Z] + t * (b + t * (c2 + t * c3))
+    dz = (b + t * (2.0 * c2 + 3.0 * t * c3)) * (1.0 / dq)
+    curv = (1 - t) * cell[..., RAIL_CURV] + t * table[j + 1, RAIL_CURV]
     return z, dz, curv, valid
 
 
@@ -180,68 +184,94 @@ def _dmins(sides, y, zc, roll, yaw):
 
 
 def solve_roll(model, p, y, yaw, options):
-    """Roll iteration (eq 6-7) for poses sharing profile set p. Returns dict of (B,) arrays."""
+    """Roll iteration (eq 6-7) for poses sharing profile set p. Returns dict of (B,) arrays.
+
+    The same state machine as the kernel's ``solve_roll``, vectorised over poses: each step every
+    unfinished pose evaluates the residual at its own next roll (phase 0: theta = 0 or the
+    prescribed roll; phase 1: steps of -f / roll_slope, doubled until the sign changes; phase 2:
+    Illinois with a bisection whenever the bracket has not halved in three steps).
+    """
     sides = [_Side(model, p, 0), _Side(model, p, 1)]
     nb = len(y)
     zc0 = np.full(nb, model.layout.r0_mean)
-    if options.roll is not None:
-        # Prescribed roll: no iteration; both wheels are lowered by the mean of their dmin.
-        theta = np.full(nb, float(options.roll))
-        dl, dr = _dmins(sides, y, zc0, theta, yaw)
-        status = np.where((dl >= BIG) | (dr >= BIG), STATUS_NO_CONTACT, STATUS_OK).astype(np.int64)
-        return {"roll": theta, "zc0": zc0, "zc": zc0 - 0.5 * (dl + dr), "dmin": (dl, dr), "status": status,
-                "iter": np.zeros(nb, dtype=np.int64), "resid": np.abs(dl - dr)}
+    slope = 2.0 * model.layout.tape_line_y
+    limit = 4.0 * options.roll_bracket
+    prescribed = options.roll is not None
+    phase = np.zeros(nb, dtype=np.int64)
     status = np.full(nb, STATUS_OK, dtype=np.int64)
-    lo = np.full(nb, -options.roll_bracket)
-    hi = np.full(nb, options.roll_bracket)
-
-    def f(theta, idx=slice(None)):
-        dl, dr = _dmins(sides, y[idx], zc0[idx], theta, yaw[idx])
-        return dl - dr, dl, dr
-
-    f_lo, dl_lo, dr_lo = f(lo)
-    f_hi, dl_hi, dr_hi = f(hi)
-    for _ in range(2):  # widen the bracket: 0.05 -> 0.1 -> 0.2 rad
-        bad = ~((f_lo <= 0) & (f_hi >= 0))
-        if not bad.any():
-            break
-        lo = np.where(bad, 2 * lo, lo)
-        hi = np.where(bad, 2 * hi, hi)
-        f_lo, dl_lo, dr_lo = f(lo)
-        f_hi, dl_hi, dr_hi = f(hi)
-    no_contact = ((dl_lo >= BIG) & (dl_hi >= BIG)) | ((dr_lo >= BIG) & (dr_hi >= BIG))
-    bracketed = (f_lo <= 0) & (f_hi >= 0)
-    status[~bracketed] = STATUS_NO_BRACKET
-    status[no_contact] = STATUS_NO_CONTACT
-
-    theta = np.where(np.abs(f_lo) <= np.abs(f_hi), lo, hi)
-    resid = np.minimum(np.abs(f_lo), np.abs(f_hi))
-    done = ~bracketed | (resid <= options.eps_t)
-    iters = np.zeros(nb, dtype=np.int64)
+    done = np.zeros(nb, dtype=bool)
+    n_eval = np.zeros(nb, dtype=np.int64)
+    theta = np.zeros(nb)
+    resid = np.full(nb, BIG)
+    d_last = [np.full(nb, BIG), np.full(nb, BIG)]
+    a = np.zeros(nb)
+    fa = np.zeros(nb)
+    step_len = np.zeros(nb)
+    lo = np.zeros(nb)
+    hi = np.zeros(nb)
+    f_lo = np.zeros(nb)
+    f_hi = np.zeros(nb)
     last_side = np.zeros(nb, dtype=np.int64)
-    width_ref = hi - lo
-    for it in range(options.max_iter):
-        active = ~done
-        if not active.any():
+    width_ref = np.zeros(nb)
+    k_ill = np.zeros(nb, dtype=np.int64)
+    for _ in range(options.max_iter):
+        act = ~done
+        if not act.any():
             break
-        iters[active] += 1
-        denom = f_hi - f_lo
-        safe = np.abs(denom) > 0
-        cand = np.where(safe, (lo * f_hi - hi * f_lo) / np.where(safe, denom, 1.0), 0.5 * (lo + hi))
-        bisect = ~safe | ~(cand > lo) | ~(cand < hi) | (np.abs(f_lo) >= BIG * 0.5) | (np.abs(f_hi) >= BIG * 0.5)
-        if it % 3 == 2:
-            bisect |= (hi - lo) > 0.5 * width_ref
-            width_ref = np.where(active, hi - lo, width_ref)
-        th = np.where(bisect, 0.5 * (lo + hi), cand)
-        # Evaluate only the poses still iterating (the others keep a placeholder value).
+        th = np.zeros(nb)
+        if prescribed:
+            th[act & (phase == 0)] = float(options.roll)
+        m1 = act & (phase == 1)
+        th[m1] = np.clip(a[m1] + step_len[m1], -limit, limit)
+        m2 = act & (phase == 2)
+        bisect = np.zeros(nb, dtype=bool)
+        if m2.any():
+            left, right = np.minimum(lo, hi), np.maximum(lo, hi)
+            denom = f_hi - f_lo
+            safe = np.abs(denom) > 0
+            cand = np.where(safe, (lo * f_hi - hi * f_lo) / np.where(safe, denom, 1.0), 0.5 * (lo + hi))
+            bis = ~safe | ~(cand > left) | ~(cand < right) | (np.abs(f_lo) >= BIG * 0.5) | (np.abs(f_hi) >= BIG * 0.5)
+            check = m2 & (k_ill % 3 == 2)
+            bis |= check & ((right - left) > 0.5 * width_ref)
+            width_ref = np.where(check, right - left, width_ref)
+            k_ill = np.where(m2, k_ill + 1, k_ill)
+            bisect = m2 & bis
+            th = np.where(m2, np.where(bis, 0.5 * (lo + hi), cand), th)
+        # Evaluate only the poses still iterating.
+        idx = np.flatnonzero(act)
+        dl, dr = _dmins(sides, y[idx], zc0[idx], th[idx], yaw[idx])
         fv = np.zeros(nb)
-        fv[active], _, _ = f(th[active], active)
-        theta = np.where(active, th, theta)
-        resid = np.where(active, np.abs(fv), resid)
-        conv = active & (np.abs(fv) <= options.eps_t)
-        go_hi = active & ~conv & (fv > 0)
-        go_lo = active & ~conv & (fv <= 0)
-        # Illinois: halve the retained end's value when the same end is kept twice in a row.
+        fv[idx] = dl - dr
+        d_last[0][idx], d_last[1][idx] = dl, dr
+        n_eval[idx] += 1
+        theta[idx] = th[idx]
+        resid[idx] = np.abs(fv[idx])
+        conv = act & ((resid <= options.eps_t) | ((phase == 0) & prescribed))
+        done |= conv
+        go = act & ~conv
+        m0 = go & (phase == 0)
+        a = np.where(m0, th, a)
+        fa = np.where(m0, fv, fa)
+        step_len = np.where(m0, np.clip(-fv / slope, -options.roll_bracket, options.roll_bracket), step_len)
+        m1 = go & (phase == 1)
+        change = m1 & (((fv > 0) & (fa < 0)) | ((fv < 0) & (fa > 0)))
+        pos = change & (fv > 0)
+        neg = change & ~(fv > 0)
+        lo = np.where(pos, a, np.where(neg, th, lo))
+        f_lo = np.where(pos, fa, np.where(neg, fv, f_lo))
+        hi = np.where(pos, th, np.where(neg, a, hi))
+        f_hi = np.where(pos, fv, np.where(neg, fa, f_hi))
+        width_ref = np.where(change, np.abs(hi - lo), width_ref)
+        stuck = m1 & ~change & (np.abs(th) >= limit)
+        status[stuck] = STATUS_NO_BRACKET
+        done |= stuck
+        grow = m1 & ~change & ~stuck
+        a = np.where(grow, th, a)
+        fa = np.where(grow, fv, fa)
+        step_len = np.where(grow, 2.0 * step_len, step_len)
+        m2 = go & (phase == 2)
+        go_hi = m2 & (fv > 0)
+        go_lo = m2 & ~(fv > 0)
         f_lo = np.where(go_hi & (last_side == 1) & ~bisect, 0.5 * f_lo, f_lo)
         f_hi = np.where(go_lo & (last_side == -1) & ~bisect, 0.5 * f_hi, f_hi)
         hi = np.where(go_hi, th, hi)
@@ -249,12 +279,14 @@ def solve_roll(model, p, y, yaw, options):
         lo = np.where(go_lo, th, lo)
         f_lo = np.where(go_lo, fv, f_lo)
         last_side = np.where(go_hi, 1, np.where(go_lo, -1, last_side))
-        tiny = active & ~conv & ((hi - lo) <= 1e-15)
-        done = done | conv | tiny
-    status[(status == STATUS_OK) & (resid > options.eps_t)] = STATUS_NOT_CONVERGED
-    dl, dr = _dmins(sides, y, zc0, theta, yaw)
-    zc = zc0 - 0.5 * (dl + dr)
-    return {"roll": theta, "zc0": zc0, "zc": zc, "dmin": (dl, dr), "status": status, "iter": iters, "resid": resid}
+        done |= m2 & (np.abs(hi - lo) <= 1e-15)
+        phase = np.where(m0, 1, np.where(change, 2, phase))
+    if not prescribed:
+        status[(status == STATUS_OK) & (resid > options.eps_t)] = STATUS_NOT_CONVERGED
+    status[(d_last[0] >= BIG) | (d_last[1] >= BIG)] = STATUS_NO_CONTACT
+    zc = zc0 - 0.5 * (d_last[0] + d_last[1])
+    return {"roll": theta, "zc0": zc0, "zc": zc, "dmin": (d_last[0], d_last[1]), "status": status,
+            "iter": n_eval, "resid": resid}
 
 
 def contact_properties(side, i, t, y, zc_final, roll, yaw):
