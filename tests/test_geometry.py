@@ -409,3 +409,25 @@ def test_manchester_a22_yawed_contact_lead_and_contact_angle(a22):
         keep = np.arange(len(angle_ref)) != 1
         np.testing.assert_allclose(res.c1_field("contact_angle")[keep, k], angle_ref[keep], atol=0.015,
                                    err_msg=f"{side} contact angle")
+
+
+def test_hollow_worn_lma_gives_two_point_tread_contact():
+    """Paper Figs 10-12 (its own worn LMA): two-point tread contact at y = 1.0 mm at about -7.1 and
+    +20.2 mm on the wheel. Our hollow-worn LMA (profiles/LMA_hollow_worn.txt, 1 mm deep, 40 mm wide
+    at u = 4.5 mm) on 60E1 at 1:40 gives -9.5 and +18.5 mm; beyond |y| = 1.5 mm one contact."""
+    from pathlib import Path
+
+    from taichi_wr.profiles import read_xy
+
+    from geometry_cases import CHINESE
+
+    worn = read_xy(Path(__file__).resolve().parent.parent / "profiles" / "LMA_hollow_worn.txt", kind="wheel", z_up=False)
+    rail = profile("MBench_UIC60_v3.prr")
+    model = build_contact_model(worn, worn, rail, rail, CHINESE, n_points=1500)
+    res = solve_static(model, np.array([0.001, 0.003, 0.006]), 0.0)
+    assert res.n_contacts[0, 0] == 2 and res.n_contacts[0, 1] == 1
+    wheel = np.sort(res.wheel_lateral_mm()[0, 0, :2])
+    np.testing.assert_allclose(wheel, [-9.5, 18.5], atol=0.5)
+    # The second contact's gap lies within the default approach eps_d (0.0689 mm: 70 kN, R 0.43 m).
+    assert 0.0 < res.contact["gap"][0, 0, :2].max() <= ContactOptions().approach
+    assert (res.n_contacts[1:] == 1).all()
