@@ -179,6 +179,10 @@ def cmd_geometry(args, out) -> int:
     scene = scene_from_dict(data, where=path or "command line", path=path)
     _start_runtime(scene)
     summary = run_geometry(scene, csv_path=args.csv, plot_path=args.plot, progress=not args.quiet)
+    if args.distance_plot:
+        from taichi_wr.study import plot_pose_distance  # noqa: PLC0415
+
+        summary["files"]["distance_plot"] = plot_pose_distance(scene, summary["result"], args.distance_pose, args.distance_plot)
     _print_geometry(summary, out)
     return 0
 
@@ -226,6 +230,9 @@ def build_parser() -> argparse.ArgumentParser:
     pz.add_argument("--poses", metavar="FILE.csv", help="poses file with columns y_mm,yaw_mrad")
     geo.add_argument("--csv", metavar="OUT.csv", help="write one row per (pose, side, contact)")
     geo.add_argument("--plot", metavar="OUT.png", help="contact position on the wheel versus y, per yaw")
+    geo.add_argument("--distance-plot", metavar="OUT.png",
+                     help="distance function and its derivative of one pose (see --distance-pose)")
+    geo.add_argument("--distance-pose", type=int, default=0, metavar="K", help="0-based pose index for --distance-plot")
     geo.set_defaults(func=cmd_geometry)
 
     con = sub.add_parser("conicity", help="rolling radius difference and EN 15302 equivalent conicity")

@@ -38,7 +38,8 @@ WHEEL_NCOL = 6
 RAIL_Z, RAIL_DZDQ, RAIL_CURV, RAIL_C2, RAIL_C3 = range(5)
 RAIL_NCOL = 5
 #: Columns of the rail grid description, last axis of :attr:`ContactModel.rail_grid`.
-GRID_Q0, GRID_DQ, GRID_N = range(3)
+#: GRID_ZMAX is the highest point of the rail table (a lower bound of any wheel point's gap).
+GRID_Q0, GRID_DQ, GRID_N, GRID_ZMAX = range(4)
 
 _CANT_BY_NAME = {"1/40": 1 / 40, "1:40": 1 / 40, "1/20": 1 / 20, "1:20": 1 / 20, "0": 0.0}
 
@@ -162,7 +163,7 @@ class ContactModel:
         wheel: (P, 2, n, 6) wheel points per side [eta m, R m, tan delta, dh/du, curvature 1/m, u m].
         rail: (P, 2, nt, 5) rail table per side [z m, dz/dq, curvature 1/m, C2 m, C3 m] on a
             uniform q grid (C2, C3: cubic Hermite cell coefficients, see RAIL_C2).
-        rail_grid: (P, 2, 3) [q0 m, dq m, number of valid nodes].
+        rail_grid: (P, 2, 4) [q0 m, dq m, number of valid nodes, highest rail point z m].
         layout: the :class:`TrackLayout`.
         wheel_profiles, rail_profiles: the (left, right) canonical profiles (for output mapping).
         rail_placements: (left, right) :class:`RailPlacement`.
@@ -308,7 +309,7 @@ def build_contact_model(
             placement = RailPlacement(cant_angle, layout.rail_y0, 0.0)
         table, q0, dq = _rail_table(spline, placement, rail_step)
         tables.append(table)
-        grids.append((q0, dq, len(table)))
+        grids.append((q0, dq, len(table), float(table[:, RAIL_Z].max())))
         placements.append(placement)
         splines.append(spline)
     nt = max(len(t) for t in tables)

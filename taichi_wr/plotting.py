@@ -18,6 +18,14 @@ def _pyplot():
     return plt
 
 
+def _save(plt, fig, path) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
 def plot_contact_positions(path, result, title: str = "") -> Path:
     """Contact position on each wheel profile versus lateral displacement, one colour per yaw.
 
@@ -46,11 +54,7 @@ def plot_contact_positions(path, result, title: str = "") -> Path:
     axes[0].legend(fontsize=7, loc="best")
     fig.suptitle(f"{title}  (open circles: multi-point contact)" if title else "open circles: multi-point contact")
     fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return _save(plt, fig, path)
 
 
 def plot_delta_r(path, result, title: str = "") -> Path:
@@ -71,8 +75,35 @@ def plot_delta_r(path, result, title: str = "") -> Path:
     if title:
         fig.suptitle(title)
     fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return _save(plt, fig, path)
+
+
+def plot_distance_function(path, result, pose: int = 0, title: str = "") -> Path:
+    """The distance function gap(y) and its derivative f' of one pose, both wheels (paper Figs 10-11).
+
+    x = track lateral position of each wheel point's tracing-line point [mm]; contacts marked.
+    Needs a result solved with ``return_distance=True``.
+    """
+    plt = _pyplot()
+    slope = result.distance_slope()
+    fig, axes = plt.subplots(2, 2, figsize=(11, 6), sharex="col")
+    for k in range(2):
+        y = result.distance_y[pose, k] * 1e3
+        g = result.distance[pose, k] * 1e3
+        finite = np.isfinite(g) & (g < 5.0)
+        axes[0, k].plot(y[finite], g[finite], lw=1)
+        axes[1, k].plot(y[finite], slope[pose, k][finite], lw=1)
+        for c in range(int(result.n_contacts[pose, k])):
+            yc = result.contact["y"][pose, k, c] * 1e3
+            axes[0, k].plot([yc], [result.contact["gap"][pose, k, c] * 1e3], "o", mfc="none", color="C3")
+            axes[1, k].axvline(yc, color="C3", lw=0.7, ls="--")
+        axes[0, k].set_title(f"{SIDE_NAMES[k]} wheel: {int(result.n_contacts[pose, k])} contact(s)")
+        axes[0, k].set_ylabel("gap above C1 [mm] (< 5 mm shown)")
+        axes[1, k].set_ylabel("f' = d gap / dy [-]")
+        axes[1, k].set_xlabel("track y of the tracing-line point [mm]")
+        for ax in axes[:, k]:
+            ax.grid(alpha=0.3)
+    head = f"pose {pose}: y = {result.y[pose] * 1e3:.3f} mm, yaw = {result.yaw[pose] * 1e3:.3f} mrad"
+    fig.suptitle(f"{title}  {head}" if title else head)
+    fig.tight_layout()
+    return _save(plt, fig, path)

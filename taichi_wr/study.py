@@ -264,6 +264,18 @@ def run_geometry(scene: Scene, *, csv_path=None, plot_path=None, out_dir=None, p
     return summary
 
 
+def plot_pose_distance(scene: Scene, result: StaticContactResult, pose: int, path) -> str:
+    """Re-solve one pose with its distance function and plot it (paper Figs 10-11)."""
+    from taichi_wr import plotting  # noqa: PLC0415
+
+    if not (0 <= pose < result.n_poses):
+        raise ConfigError(f"--distance-pose: expected a pose index in 0..{result.n_poses - 1}, got {pose}")
+    model, layout = build_model(scene)
+    one = solve_static(model, result.y[pose : pose + 1], result.yaw[pose : pose + 1], contact_options(scene, layout),
+                       return_distance=True)
+    return str(_safe_write(lambda p: plotting.plot_distance_function(p, one, 0, title=scene.job.name), Path(path)))
+
+
 def delta_r_function(scene: Scene, model, layout, *, progress=True):
     """Delta-r(y) [m] on the conicity grid (yaw 0), with the result it came from."""
     c = scene.conicity

@@ -125,3 +125,16 @@ def test_bad_poses_file_names_file_and_line(tmp_path, capsys):
                            "--poses", poses], capsys)
     assert code == 2
     assert f"{poses}:3:" in err
+
+
+def test_distance_plot_of_one_pose(tmp_path, capsys):
+    out_png = tmp_path / "d.png"
+    code, out, err = _run(["geometry", "--wheel", PROFILES / "LMA_hollow_worn.txt", "--wheel-z", "down",
+                           "--rail", PROFILES / "MBench_UIC60_v3.prr", "--rail-cant", "file", "--gauge-depth", "16",
+                           "--flange-back", "1353", "--r0", "430", "--y", "0:1:1", "--n-points", "800",
+                           "--distance-plot", out_png, "--distance-pose", "1"], capsys)
+    assert code == 0, err
+    assert out_png.stat().st_size > 10_000 and "distance_plot" in out
+    code, out, err = _run(["geometry", "--wheel", PROFILES / "MBench_S1002_v3.prw", "--rail", PROFILES / "MBench_UIC60_v3.prr",
+                           "--rail-cant", "file", "--y", "0:1:1", "--distance-plot", out_png, "--distance-pose", "5"], capsys)
+    assert code == 2 and "--distance-pose" in err

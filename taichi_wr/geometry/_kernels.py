@@ -54,6 +54,7 @@ from taichi_wr.layout import (
     GRID_DQ,
     GRID_N,
     GRID_Q0,
+    GRID_ZMAX,
     RAIL_C2,
     RAIL_C3,
     RAIL_CURV,
@@ -191,30 +192,39 @@ def side_minimum(
     rail_dy: ti.f64,
     rail_dz: ti.f64,
 ):
-    """Refined minimum of the distance function of one wheel: (dmin, index, t) (eq 7)."""
+    """Refined minimum of the distance function of one wheel: (dmin, index, t) (eq 7).
+
+    Exact pruning (same result as evaluating every point): a wheel point whose height above the
+    highest rail point already exceeds the best gap so far cannot be the minimum, and a point with
+    no rail below it has gap BIG; neither needs the rail lookup. The neighbours of the final
+    minimum are evaluated exactly afterwards for the parabola.
+    """
     axle = axle_direction(roll, yaw)
     n = wheel.shape[2]
-    d_prev = BIG
+    z_top = grid[p, k, GRID_ZMAX] + rail_dz
+    q_lo = grid[p, k, GRID_Q0]
+    q_hi = q_lo + grid[p, k, GRID_DQ] * (grid[p, k, GRID_N] - 1.0)
+    sign = side_sign(k)
     best = BIG
     best_i = 0
-    best_left = BIG
-    best_right = BIG
     for i in range(n):
-        g = point_gap(wheel, rail, grid, p, k, i, y, zc, axle, rail_dy, rail_dz)
-        if i == best_i + 1:
-            best_right = g
-        if g < best:
-            best = g
-            best_i = i
-            best_left = d_prev
-            best_right = BIG
-        d_prev = g
+        px, py, pz, ok = tracing_point(wheel[p, k, i, WHEEL_ETA], wheel[p, k, i, WHEEL_R], wheel[p, k, i, WHEEL_TAND], axle)
+        q = sign * (y + py - rail_dy)
+        if ok and q >= q_lo and q <= q_hi and zc + pz - z_top < best:
+            zr, inside = rail_z(rail, grid, p, k, q)
+            g = zc + pz - (zr + rail_dz)
+            if g < best:
+                best = g
+                best_i = i
     dmin = best
     t = 0.0
-    den = best_left - 2.0 * best + best_right
-    if best_i > 0 and best_i < n - 1 and best_left < BIG and best_right < BIG and den > 0.0:
-        t = 0.5 * (best_left - best_right) / den
-        dmin = best - 0.125 * (best_left - best_right) ** 2 / den
+    if best < BIG and best_i > 0 and best_i < n - 1:
+        g_left = point_gap(wheel, rail, grid, p, k, best_i - 1, y, zc, axle, rail_dy, rail_dz)
+        g_right = point_gap(wheel, rail, grid, p, k, best_i + 1, y, zc, axle, rail_dy, rail_dz)
+        den = g_left - 2.0 * best + g_right
+        if g_left < BIG and g_right < BIG and den > 0.0:
+            t = 0.5 * (g_left - g_right) / den
+            dmin = best - 0.125 * (g_left - g_right) ** 2 / den
     return dmin, best_i, t
 
 
