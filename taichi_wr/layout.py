@@ -38,7 +38,8 @@ WHEEL_NCOL = 6
 RAIL_Z, RAIL_DZDQ, RAIL_CURV, RAIL_C2, RAIL_C3 = range(5)
 RAIL_NCOL = 5
 #: Columns of the rail grid description, last axis of :attr:`ContactModel.rail_grid`.
-#: GRID_ZMAX is the highest point of the rail table (a lower bound of any wheel point's gap).
+#: GRID_ZMAX is the highest point of the interpolated rail (node values and cell maxima, plus a
+#: 1e-12 m margin): no wheel point can have a smaller gap than its height above it.
 GRID_Q0, GRID_DQ, GRID_N, GRID_ZMAX = range(4)
 
 _CANT_BY_NAME = {"1/40": 1 / 40, "1:40": 1 / 40, "1/20": 1 / 20, "1:20": 1 / 20, "0": 0.0}
@@ -239,9 +240,16 @@ def _rail_table(spline: ProfileSpline, placement: RailPlacement, step: float):
     for _ in range(30):
         h, dh = spline.height(u), spline.slope(u)
         resid = u * c - h * s + placement.q_shift - q
-        u = np.clip(u - resid / (c - dh * s), spline.u_min, spline.u_max)
         if np.max(np.abs(resid)) < 1e-14:
             break
+        u = np.clip(u - resid / (c - dh * s), spline.u_min, spline.u_max)
+    else:
+        resid = u * c - spline.height(u) * s + placement.q_shift - q
+        if np.max(np.abs(resid)) > 1e-12:
+            raise ConfigError(
+                f"rail_cant: cannot tabulate the rail {spline.profile.source} after rotation by "
+                f"{placement.cant_angle:.4f} rad (a flank close to vertical folds over); trim it with bounds"
+            )
     h, dh = spline.height(u), spline.slope(u)
     z = u * s + h * c + placement.z_shift
     dzdq = (s + dh * c) / (c - dh * s)
@@ -252,6 +260,27 @@ def _rail_table(spline: ProfileSpline, placement: RailPlacement, step: float):
     c3[:-1] = 2.0 * (z[:-1] - z[1:]) + m[:-1] + m[1:]
     table = np.stack([z, dzdq, spline.curvature(u), c2, c3], axis=-1)
     return table, q0, step
+
+
+def _table_max_height(table) -> float:
+    """Highest point of the interpolated rail: the node values and each cell cubic's interior maxima."""
+    z, c2, c3 = table[:-1, RAIL_Z], table[:-1, RAIL_C2], table[:-1, RAIL_C3]
+    best = float(table[:, RAIL_Z].max())
+    # Cell cubic z(t) = z0 + t (m0 + t (c2 + t c3)) with z(1) = z1, so m0 = z1 - z0 - c2 - c3.
+    m0 = table[1:, RAIL_Z] - z - c2 - c3
+    # Interior extrema: m0 + 2 c2 t + 3 c3 t^2 = 0 for t in (0, 1).
+    qa, qb, qc = 3.0 * c3, 2.0 * c2, m0
+    disc = qb * qb - 4.0 * qa * qc
+    with np.errstate(divide="ignore", invalid="ignore"):
+        root = np.sqrt(np.where(disc >= 0, disc, 0.0))
+        cands = [np.where(np.abs(qa) > 1e-300, (-qb + sgn * root) / (2.0 * qa), -qc / np.where(qb != 0, qb, 1.0))
+                 for sgn in (1.0, -1.0)]
+    for t in cands:
+        ok = (disc >= 0) & np.isfinite(t) & (t > 0.0) & (t < 1.0)
+        if ok.any():
+            tt = t[ok]
+            best = max(best, float(np.max(z[ok] + tt * (m0[ok] + tt * (c2[ok] + tt * c3[ok])))))
+    return best + 1e-12  # margin for rounding: the pruning it feeds must never drop the minimum
 
 
 def build_contact_model(
@@ -309,7 +338,7 @@ def build_contact_model(
             placement = RailPlacement(cant_angle, layout.rail_y0, 0.0)
         table, q0, dq = _rail_table(spline, placement, rail_step)
         tables.append(table)
-        grids.append((q0, dq, len(table), float(table[:, RAIL_Z].max())))
+        grids.append((q0, dq, len(table), _table_max_height(table)))
         placements.append(placement)
         splines.append(spline)
     nt = max(len(t) for t in tables)

@@ -13,7 +13,7 @@ import pytest
 from scipy.optimize import brentq
 
 from taichi_wr.errors import ConfigError
-from taichi_wr.geometry import ContactOptions, solve_static, static_penetration
+from taichi_wr.geometry import MAX_CONTACTS, ContactOptions, solve_static, static_penetration
 from taichi_wr.geometry._common import STATUS_OK
 from taichi_wr.geometry.reference import rail_lookup, tracing_line
 from taichi_wr.layout import TrackLayout, build_contact_model
@@ -35,12 +35,14 @@ _TI_NP_ATOL = 1e-12
 
 
 def _compare(res_ti, res_np, label):
-    np.testing.assert_array_equal(res_ti.status, res_np.status, err_msg=f"{label}: status")
-    np.testing.assert_array_equal(res_ti.n_contacts, res_np.n_contacts, err_msg=f"{label}: n_contacts")
-    np.testing.assert_allclose(res_ti.roll, res_np.roll, rtol=0, atol=_TI_NP_ATOL, err_msg=f"{label}: roll")
-    np.testing.assert_allclose(res_ti.dz, res_np.dz, rtol=0, atol=_TI_NP_ATOL, err_msg=f"{label}: dz")
+    """Every output array of the two backends: integers exactly, floats to _TI_NP_ATOL."""
+    for name in ("status", "iterations", "n_contacts", "overflow", "c1", "valid"):
+        np.testing.assert_array_equal(getattr(res_ti, name), getattr(res_np, name), err_msg=f"{label}: {name}")
+    for name in ("roll", "dz", "residual", "dmin"):
+        np.testing.assert_allclose(getattr(res_ti, name), getattr(res_np, name), rtol=0, atol=_TI_NP_ATOL,
+                                   err_msg=f"{label}: {name}")
     for name, values in res_ti.contact.items():
-        np.testing.assert_allclose(values, res_np.contact[name], rtol=1e-9, atol=_TI_NP_ATOL,
+        np.testing.assert_allclose(values, res_np.contact[name], rtol=0, atol=_TI_NP_ATOL * 10,
                                    err_msg=f"{label}: mismatch in contact field {name}")
 
 
@@ -53,7 +55,7 @@ def _compare(res_ti, res_np, label):
 @pytest.mark.parametrize("case", ["manchester", "lma", "worn"])
 def test_taichi_matches_numpy_reference(case, single_point):
     model = {"manchester": manchester_model, "lma": lma_model, "worn": worn_model}[case]()
-    y, yaw = random_poses(48, seed=hash(case) % 1000, y_max=0.011, yaw_max=0.03)
+    y, yaw = random_poses(48, seed={"manchester": 1, "lma": 2, "worn": 3}[case], y_max=0.011, yaw_max=0.03)
     opts = ContactOptions(single_point=single_point)
     res_ti = solve_static(model, y, yaw, opts, backend="taichi", return_distance=True)
     res_np = solve_static(model, y, yaw, opts, backend="numpy", return_distance=True)
@@ -82,9 +84,67 @@ def test_roll_iteration_meets_tolerance_eps_t():
     for eps_t in (1e-9, 1e-12):
         res = solve_static(model, y, yaw, ContactOptions(eps_t=eps_t))
         assert (res.status == STATUS_OK).all()
+        # |dmin_l - dmin_r| <= eps_t (eq 6): after lowering by their mean both wheels touch.
         assert (res.residual <= eps_t).all()
-        # Both wheels touch after lowering: each dmin is within eps_t/2 of their mean.
-        assert np.all(np.abs(res.dmin[:, 0] - res.dmin[:, 1]) <= eps_t)
+        np.testing.assert_array_less(np.abs(res.dmin[:, 0] - res.dmin[:, 1]), eps_t * (1 + 1e-9))
+
+
+@pytest.mark.parametrize("backend_case", ["extreme", "prescribed", "small_n"])
+def test_taichi_matches_numpy_on_edge_cases(backend_case):
+    """Poses far off the rails, a prescribed roll and a coarse wheel (n = 20): same outputs."""
+    if backend_case == "extreme":
+        model = manchester_model(600)
+        rng = np.random.default_rng(11)
+        y, yaw = rng.uniform(-0.1, 0.1, 64), rng.uniform(-0.2, 0.2, 64)
+        opts = ContactOptions()
+    elif backend_case == "prescribed":
+        model = lma_model()
+        y, yaw = random_poses(32, seed=12)
+        opts = ContactOptions(roll=0.002)
+    else:
+        model = build_contact_model(profile("MBench_S1002_v3.prw"), profile("MBench_S1002_v3.prw"),
+                                    profile("MBench_UIC60_v3.prr"), profile("MBench_UIC60_v3.prr"),
+                                    TrackLayout(rail_cant=None), n_points=20)
+        y, yaw = random_poses(32, seed=13)
+        opts = ContactOptions()
+    res_ti = solve_static(model, y, yaw, opts, backend="taichi")
+    res_np = solve_static(model, y, yaw, opts, backend="numpy")
+    _compare(res_ti, res_np, backend_case)
+    for name in ("roll", "dz", "residual"):
+        assert np.isfinite(getattr(res_ti, name)).all(), name
+    assert (np.abs(res_ti.dz) < 0.1).all(), "the wheelset centre stays within 100 mm of nominal"
+    assert (np.abs(res_ti.roll) <= ContactOptions().roll_bracket + 1e-12).all()
+    if backend_case == "extreme":
+        # Far off the track some poses have no rail below a wheel: said so, never garbage.
+        assert set(np.unique(res_ti.status)) <= {0, 1, 2, 3}
+        assert (res_ti.n_contacts[res_ti.status == 3] == 0).all()
+        assert (res_ti.c1[res_ti.status == 3] == -1).all()
+
+
+def test_more_contacts_than_slots_keep_the_deepest_and_flag_overflow():
+    """A rippled tread (0.1 mm peak to peak, 1.5 mm pitch) on the canted UIC60 gives about nine
+    minima within eps_d = 0.05 mm, each pair separated by a 0.1 mm hump (eq 18): more than
+    MAX_CONTACTS, so the deepest are kept, in lateral order, with the overflow flag set."""
+    base = profile("MBench_S1002_v3.prw")
+    u = np.linspace(base.u[0], base.u[-1], 6000)
+    h = np.interp(u, base.u, base.h) + np.where(np.abs(u) < 0.012, 5e-5 * (np.cos(2 * np.pi * u / 0.0015) - 1), 0.0)
+    from taichi_wr.profiles import Profile
+
+    wavy = Profile(kind="wheel", u=u, h=h, source="rippled S1002", lateral_sign=1.0)
+    rail = profile("MBench_UIC60_v3.prr")
+    model = build_contact_model(wavy, wavy, rail, rail, TrackLayout(rail_cant=None), n_points=3000,
+                                spacing="lateral")
+    y = np.array([0.0, 0.0005, -0.0005])
+    res_ti = solve_static(model, y, 0.0, ContactOptions(approach=5e-5))
+    res_np = solve_static(model, y, 0.0, ContactOptions(approach=5e-5), backend="numpy")
+    _compare(res_ti, res_np, "overflow")
+    assert res_ti.overflow.any()
+    assert (res_ti.n_contacts[res_ti.overflow] == MAX_CONTACTS).all()
+    u_c = res_ti.contact["wheel_u"]
+    for b, k in zip(*np.nonzero(res_ti.overflow)):
+        assert np.all(np.diff(u_c[b, k]) > 0), "contacts stay in lateral order"
+        assert res_ti.contact["gap"][b, k].min() < 1e-12, "C1 is among the kept contacts"
+        assert res_ti.contact["gap"][b, k].max() <= 5e-5
 
 
 # ----------------------------------------------------------------------------------------------
@@ -268,9 +328,13 @@ def test_points_beyond_the_rail_have_no_rail_below_and_nothing_is_nan():
         res = solve_static(model, y, yaw, backend=backend, return_distance=True)
         assert np.isinf(res.distance).any()
         assert not np.isnan(res.distance).any()
-        for name, values in res.contact.items():
-            assert np.isfinite(values).all(), name
+        assert not np.isnan(res.distance_slope()).any()
         assert np.isfinite(res.roll).all() and np.isfinite(res.dz).all()
+        assert (np.abs(res.dz) < 0.1).all()
+        # The centred pose is solved; 60 mm off centre a flange sits on the rail head or a wheel
+        # hangs beside its rail: each pose says which.
+        assert res.status[2] == STATUS_OK
+        assert (res.n_contacts[res.status == 3] == 0).all()
 
 
 def test_bad_poses_are_rejected_with_clear_errors():

@@ -194,10 +194,11 @@ def side_minimum(
 ):
     """Refined minimum of the distance function of one wheel: (dmin, index, t) (eq 7).
 
-    Exact pruning (same result as evaluating every point): a wheel point whose height above the
-    highest rail point already exceeds the best gap so far cannot be the minimum, and a point with
-    no rail below it has gap BIG; neither needs the rail lookup. The neighbours of the final
-    minimum are evaluated exactly afterwards for the parabola.
+    Pruning that keeps the result of evaluating every point: a wheel point whose height above the
+    highest point of the interpolated rail (GRID_ZMAX, cell maxima included) already exceeds the
+    best gap so far cannot be the minimum, and a point with no rail below it has gap BIG; neither
+    needs the rail lookup. The neighbours of the final minimum are evaluated exactly afterwards
+    for the parabola.
     """
     axle = axle_direction(roll, yaw)
     n = wheel.shape[2]
@@ -213,7 +214,7 @@ def side_minimum(
         if ok and q >= q_lo and q <= q_hi and zc + pz - z_top < best:
             zr, inside = rail_z(rail, grid, p, k, q)
             g = zc + pz - (zr + rail_dz)
-            if g < best:
+            if inside and g < best:
                 best = g
                 best_i = i
     dmin = best
@@ -462,24 +463,26 @@ def solve_roll(
     """First contact by roll iteration (eq 6): theta with |dmin_l - dmin_r| <= eps_t.
 
     One residual evaluation per step of a small state machine (one call site keeps compile time
-    down): phase 0 evaluates theta = 0 (or the prescribed roll); phase 1 steps from there by the
-    linear estimate -f / roll_slope (roll_slope ~ distance between the contacts), doubling the step
-    until the sign changes (|theta| <= 4 roll_bracket); phase 2 is Illinois (modified regula falsi)
-    with a bisection whenever the bracket has not halved in three steps. The last evaluation is the
-    answer, so its per-side minima are returned without re-evaluation.
+    down). Phase 0 evaluates theta = 0 (or the prescribed roll); if a wheel has no rail below it
+    there, the pose has no contact. Phase 1 steps from there by the linear estimate
+    -f / roll_slope (roll_slope ~ distance between the contacts), doubling the step until the sign
+    of f changes; a step that takes a wheel off its rail is halved back; |theta| stays within
+    roll_bracket. Phase 2 is Illinois (modified regula falsi) with a bisection whenever the bracket
+    has not halved in three steps. The answer is the feasible evaluation (both wheels over their
+    rails) with the smallest |f|, so its per-side minima are returned without re-evaluation.
 
     Returns (theta, status, evaluations, |residual|, dmin (2,), index (2,), t (2,)).
     """
-    limit = 4.0 * roll_bracket
+    limit = roll_bracket
     phase = 0
     status = STATUS_OK
     done = False
     n_eval = 0
     theta = 0.0
     resid = BIG
-    d_last = ti.Vector([BIG, BIG])
-    i_last = ti.Vector([0, 0])
-    t_last = ti.Vector([0.0, 0.0])
+    d_best = ti.Vector([BIG, BIG])
+    i_best = ti.Vector([0, 0])
+    t_best = ti.Vector([0.0, 0.0])
     a = 0.0
     fa = 0.0
     step_len = 0.0
@@ -519,21 +522,35 @@ def solve_roll(
                 th = cand
                 if bisect:
                     th = 0.5 * (lo + hi)
-            fv, d_last, i_last, t_last = roll_residual(wheel, rail, grid, p, y, zc0, th, yaw)
+            fv, dv, iv, tv = roll_residual(wheel, rail, grid, p, y, zc0, th, yaw)
             n_eval += 1
-            theta = th
-            resid = ti.abs(fv)
-            if phase == 0 and prescribed_roll == 1:
+            feasible = dv[0] < BIG and dv[1] < BIG
+            if feasible and ti.abs(fv) < resid:
+                theta = th
+                resid = ti.abs(fv)
+                d_best = dv
+                i_best = iv
+                t_best = tv
+            if phase == 0:
+                if not feasible:
+                    status = STATUS_NO_CONTACT
+                    done = True
+                elif prescribed_roll == 1 or ti.abs(fv) <= eps_t:
+                    done = True
+                else:
+                    a = th
+                    fa = fv
+                    step_len = ti.min(ti.max(-fv / roll_slope, -limit), limit)
+                    phase = 1
+            elif feasible and ti.abs(fv) <= eps_t:
                 done = True
-            elif resid <= eps_t:
-                done = True
-            elif phase == 0:
-                a = th
-                fa = fv
-                step_len = ti.min(ti.max(-fv / roll_slope, -roll_bracket), roll_bracket)
-                phase = 1
             elif phase == 1:
-                if (fv > 0.0 and fa < 0.0) or (fv < 0.0 and fa > 0.0):
+                if not feasible:
+                    step_len *= 0.5  # stepped off the rail: go back toward the last feasible roll
+                    if ti.abs(step_len) < 1e-12:
+                        status = STATUS_NO_BRACKET
+                        done = True
+                elif (fv > 0.0 and fa < 0.0) or (fv < 0.0 and fa > 0.0):
                     if fv > 0.0:
                         lo, f_lo, hi, f_hi = a, fa, th, fv
                     else:
@@ -548,6 +565,8 @@ def solve_roll(
                     fa = fv
                     step_len *= 2.0
             else:
+                # An infeasible point counts with the sign of its BIG residual (the side off its
+                # rail is "far above" it), so the bracket moves away from it.
                 if fv > 0.0:
                     if last_side == 1 and not bisect:
                         f_lo *= 0.5
@@ -564,9 +583,7 @@ def solve_roll(
                     done = True
     if prescribed_roll == 0 and status == STATUS_OK and resid > eps_t:
         status = STATUS_NOT_CONVERGED
-    if d_last[0] >= BIG or d_last[1] >= BIG:
-        status = STATUS_NO_CONTACT
-    return theta, status, n_eval, resid, d_last, i_last, t_last
+    return theta, status, n_eval, resid, d_best, i_best, t_best
 
 
 @ti.kernel
@@ -610,7 +627,9 @@ def kernel_static_contact(
         iters = n_eval
         dl = d_fin[0]
         dr = d_fin[1]
-        zc = zc0 - 0.5 * (dl + dr)
+        zc = zc0
+        if status != STATUS_NO_CONTACT:
+            zc = zc0 - 0.5 * (dl + dr)
         pose_out[b, P_ROLL] = theta
         pose_out[b, P_ZC] = zc
         pose_out[b, P_STATUS] = ti.cast(status, ti.f64)

@@ -188,14 +188,15 @@ def solve_roll(model, p, y, yaw, options):
 
     The same state machine as the kernel's ``solve_roll``, vectorised over poses: each step every
     unfinished pose evaluates the residual at its own next roll (phase 0: theta = 0 or the
-    prescribed roll; phase 1: steps of -f / roll_slope, doubled until the sign changes; phase 2:
-    Illinois with a bisection whenever the bracket has not halved in three steps).
+    prescribed roll; phase 1: steps of -f / roll_slope, doubled until the sign changes, halved back
+    when a wheel leaves its rail; phase 2: Illinois with a bisection whenever the bracket has not
+    halved in three steps). The answer is the feasible evaluation with the smallest |f|.
     """
     sides = [_Side(model, p, 0), _Side(model, p, 1)]
     nb = len(y)
     zc0 = np.full(nb, model.layout.r0_mean)
     slope = 2.0 * model.layout.tape_line_y
-    limit = 4.0 * options.roll_bracket
+    limit = options.roll_bracket
     prescribed = options.roll is not None
     phase = np.zeros(nb, dtype=np.int64)
     status = np.full(nb, STATUS_OK, dtype=np.int64)
@@ -203,7 +204,7 @@ def solve_roll(model, p, y, yaw, options):
     n_eval = np.zeros(nb, dtype=np.int64)
     theta = np.zeros(nb)
     resid = np.full(nb, BIG)
-    d_last = [np.full(nb, BIG), np.full(nb, BIG)]
+    d_best = [np.full(nb, BIG), np.full(nb, BIG)]
     a = np.zeros(nb)
     fa = np.zeros(nb)
     step_len = np.zeros(nb)
@@ -242,19 +243,41 @@ def solve_roll(model, p, y, yaw, options):
         dl, dr = _dmins(sides, y[idx], zc0[idx], th[idx], yaw[idx])
         fv = np.zeros(nb)
         fv[idx] = dl - dr
-        d_last[0][idx], d_last[1][idx] = dl, dr
+        feasible = np.zeros(nb, dtype=bool)
+        feasible[idx] = (dl < BIG) & (dr < BIG)
         n_eval[idx] += 1
-        theta[idx] = th[idx]
-        resid[idx] = np.abs(fv[idx])
-        conv = act & ((resid <= options.eps_t) | ((phase == 0) & prescribed))
+        better = np.zeros(nb, dtype=bool)
+        better[idx] = feasible[idx] & (np.abs(fv[idx]) < resid[idx])
+        theta = np.where(better, th, theta)
+        resid = np.where(better, np.abs(fv), resid)
+        d_new = [np.full(nb, BIG), np.full(nb, BIG)]
+        d_new[0][idx], d_new[1][idx] = dl, dr
+        d_best = [np.where(better, d_new[k], d_best[k]) for k in range(2)]
+        small = np.abs(fv) <= options.eps_t
+        # Phase 0.
+        m0 = act & (phase == 0)
+        no_contact = m0 & ~feasible
+        status[no_contact] = STATUS_NO_CONTACT
+        fin0 = m0 & feasible & (small | prescribed)
+        start = m0 & feasible & ~(small | prescribed)
+        done |= no_contact | fin0
+        a = np.where(start, th, a)
+        fa = np.where(start, fv, fa)
+        step_len = np.where(start, np.clip(-fv / slope, -limit, limit), step_len)
+        # Later phases: converged at a feasible point.
+        later = act & (phase > 0)
+        conv = later & feasible & small
         done |= conv
-        go = act & ~conv
-        m0 = go & (phase == 0)
-        a = np.where(m0, th, a)
-        fa = np.where(m0, fv, fa)
-        step_len = np.where(m0, np.clip(-fv / slope, -options.roll_bracket, options.roll_bracket), step_len)
+        go = later & ~conv
+        # Phase 1.
         m1 = go & (phase == 1)
-        change = m1 & (((fv > 0) & (fa < 0)) | ((fv < 0) & (fa > 0)))
+        off = m1 & ~feasible
+        step_len = np.where(off, 0.5 * step_len, step_len)
+        lost = off & (np.abs(step_len) < 1e-12)
+        status[lost] = STATUS_NO_BRACKET
+        done |= lost
+        on = m1 & feasible
+        change = on & (((fv > 0) & (fa < 0)) | ((fv < 0) & (fa > 0)))
         pos = change & (fv > 0)
         neg = change & ~(fv > 0)
         lo = np.where(pos, a, np.where(neg, th, lo))
@@ -262,13 +285,14 @@ def solve_roll(model, p, y, yaw, options):
         hi = np.where(pos, th, np.where(neg, a, hi))
         f_hi = np.where(pos, fv, np.where(neg, fa, f_hi))
         width_ref = np.where(change, np.abs(hi - lo), width_ref)
-        stuck = m1 & ~change & (np.abs(th) >= limit)
+        stuck = on & ~change & (np.abs(th) >= limit)
         status[stuck] = STATUS_NO_BRACKET
         done |= stuck
-        grow = m1 & ~change & ~stuck
+        grow = on & ~change & ~stuck
         a = np.where(grow, th, a)
         fa = np.where(grow, fv, fa)
         step_len = np.where(grow, 2.0 * step_len, step_len)
+        # Phase 2 (an infeasible point counts with the sign of its BIG residual).
         m2 = go & (phase == 2)
         go_hi = m2 & (fv > 0)
         go_lo = m2 & ~(fv > 0)
@@ -280,12 +304,11 @@ def solve_roll(model, p, y, yaw, options):
         f_lo = np.where(go_lo, fv, f_lo)
         last_side = np.where(go_hi, 1, np.where(go_lo, -1, last_side))
         done |= m2 & (np.abs(hi - lo) <= 1e-15)
-        phase = np.where(m0, 1, np.where(change, 2, phase))
+        phase = np.where(start, 1, np.where(change, 2, phase))
     if not prescribed:
         status[(status == STATUS_OK) & (resid > options.eps_t)] = STATUS_NOT_CONVERGED
-    status[(d_last[0] >= BIG) | (d_last[1] >= BIG)] = STATUS_NO_CONTACT
-    zc = zc0 - 0.5 * (d_last[0] + d_last[1])
-    return {"roll": theta, "zc0": zc0, "zc": zc, "dmin": (d_last[0], d_last[1]), "status": status,
+    zc = np.where(status == STATUS_NO_CONTACT, zc0, zc0 - 0.5 * (d_best[0] + d_best[1]))
+    return {"roll": theta, "zc0": zc0, "zc": zc, "dmin": (d_best[0], d_best[1]), "status": status,
             "iter": n_eval, "resid": resid}
 
 
@@ -429,6 +452,7 @@ def solve_static_numpy(model, y, yaw, options, *, return_distance=False, chunk_p
                 _, imin, tmin = refined_minimum(dz)
                 for m, b in enumerate(idx):
                     if sol["status"][m] == STATUS_NO_CONTACT:
+                        side_out[b, k, S_C1] = -1
                         continue
                     if options.single_point:
                         rows = [contact_properties(side, imin[m], tmin[m], y[b], sol["zc"][m], sol["roll"][m], yaw[b])]
