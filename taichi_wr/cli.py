@@ -7,7 +7,9 @@ with status 2; no traceback.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
+import traceback
 from pathlib import Path
 
 from taichi_wr import __version__
@@ -106,12 +108,6 @@ def _scene_data(args) -> tuple[dict, str]:
     return data, path
 
 
-def _start_runtime(scene) -> None:
-    from taichi_wr import _runtime  # noqa: PLC0415
-
-    _runtime.init(scene.job.arch)
-
-
 def _print_geometry(summary, out) -> None:
     from taichi_wr.study import print_table  # noqa: PLC0415
 
@@ -149,7 +145,6 @@ def cmd_run(args, out) -> int:
     overrides = [*args.override, *([f'job.arch="{args.arch}"'] if args.arch else [])]
     scene = load_scene(args.scene, overrides)
     out_dir = Path(args.out) if args.out else scene.output_dir()
-    _start_runtime(scene)
     if scene.job.kind == "geometry":
         _print_geometry(run_geometry(scene, out_dir=out_dir, progress=not args.quiet), out)
     else:
@@ -161,8 +156,14 @@ def cmd_geometry(args, out) -> int:
     from taichi_wr.scene import scene_from_dict  # noqa: PLC0415
     from taichi_wr.study import run_geometry  # noqa: PLC0415
 
+    from taichi_wr.study import check_plot_path  # noqa: PLC0415
+
+    check_plot_path(args.plot, "--plot")
+    check_plot_path(args.distance_plot, "--distance-plot")
     data, path = _scene_data(args)
     poses = data.setdefault("poses", {})
+    if args.yaw is not None and args.y is None and "file" in poses:
+        raise TaichiWRError("--yaw: the scene takes its poses from a file; give --y as well, or --poses")
     if args.poses:
         if args.y is not None or args.yaw is not None:
             raise TaichiWRError("--poses: give either --poses FILE.csv or --y/--yaw, not both")
@@ -177,7 +178,6 @@ def cmd_geometry(args, out) -> int:
     data.setdefault("job", {}).setdefault("name", "geometry")
     data["job"]["kind"] = "geometry"
     scene = scene_from_dict(data, where=path or "command line", path=path)
-    _start_runtime(scene)
     summary = run_geometry(scene, csv_path=args.csv, plot_path=args.plot, progress=not args.quiet)
     if args.distance_plot:
         from taichi_wr.study import plot_pose_distance  # noqa: PLC0415
@@ -201,17 +201,23 @@ def cmd_conicity(args, out) -> int:
     data.setdefault("job", {}).setdefault("name", "conicity")
     data["job"]["kind"] = "conicity"
     scene = scene_from_dict(data, where=path or "command line", path=path)
-    _start_runtime(scene)
     summary = run_conicity(scene, csv_path=args.csv, plot_path=args.plot, delta_r_csv=args.delta_r_csv,
                            progress=not args.quiet)
     _print_conicity(summary, out)
     return 0
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors (``taichi-wr: error: ...``, exit 2), like every other error."""
+
+    def error(self, message):
+        self.exit(2, f"taichi-wr: error: {self.prog}: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="taichi-wr", description="Wheel-rail multi-point contact with Taichi kernels.")
+    parser = _Parser(prog="taichi-wr", description="Wheel-rail multi-point contact with Taichi kernels.")
     parser.add_argument("--version", action="version", version=f"taichi-wr {__version__}")
-    sub = parser.add_subparsers(dest="command", required=True)
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     run = sub.add_parser("run", help="run the job of a scene file (TOML)")
     run.add_argument("scene", help="scene file, e.g. scenes/lma_fig9.toml")
@@ -270,7 +276,10 @@ def _glue_signed_values(argv):
 
 def main(argv=None) -> int:
     parser = build_parser()
-    args = parser.parse_args(_glue_signed_values(list(sys.argv[1:] if argv is None else argv)))
+    try:
+        args = parser.parse_args(_glue_signed_values(list(sys.argv[1:] if argv is None else argv)))
+    except SystemExit as exc:  # --help, --version, or a usage error already printed on one line
+        return int(exc.code or 0)
     try:
         return args.func(args, sys.stdout)
     except TaichiWRError as exc:
@@ -279,6 +288,12 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print("taichi-wr: interrupted", file=sys.stderr)
         return 130
+    except Exception as exc:  # a bug, not bad input: say so in one line; the trace on request
+        if os.environ.get("TAICHI_WR_DEBUG"):
+            traceback.print_exc()
+        print(f"taichi-wr: internal error: {type(exc).__name__}: {exc} "
+              "(please report it; TAICHI_WR_DEBUG=1 prints the traceback)", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":  # pragma: no cover

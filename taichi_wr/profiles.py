@@ -310,6 +310,15 @@ def _finalise(
             f"the top of the rail (highest point, h = {h[i_top] * 1e3:.4g} mm) is at an end of the "
             "profile, not on the head: the vertical direction is probably wrong (z up/down option)",
         )
+    else:
+        radius = _crown_radius(u, h, i_top)
+        if radius < RAIL_CROWN_RADIUS_MIN:
+            raise ProfileError(
+                path,
+                f"the top of the rail (y = {lateral_sign * u[i_top] * 1e3:.6g} mm in the file) is rounded with "
+                f"a radius of about {radius * 1e3:.3g} mm; rail crowns are much flatter (R300 on 60E1, "
+                f"> {RAIL_CROWN_RADIUS_MIN * 1e3:.0f} mm even worn): is this a wheel profile, or is z the wrong way?",
+            )
     return Profile(
         kind=kind,
         u=u,
@@ -319,6 +328,20 @@ def _finalise(
         name=name if name is not None else Path(str(path)).stem,
         suggested_smoothing=float(suggested_smoothing),
     )
+
+
+#: Smallest plausible radius of a rail's crown [m] (a wheel flange tip is about 12 mm).
+RAIL_CROWN_RADIUS_MIN = 0.03
+
+
+def _crown_radius(u: np.ndarray, h: np.ndarray, i_top: int, half_width: float = 0.003) -> float:
+    """Radius [m] of the parabola fitted to the rail's top +-3 mm (robust to measurement noise)."""
+    sel = np.abs(u - u[i_top]) <= half_width
+    if sel.sum() < 5:
+        return np.inf
+    du = u[sel] - u[i_top]
+    coef = np.polyfit(du, h[sel], 2)
+    return np.inf if coef[0] >= 0 else float(-1.0 / (2.0 * coef[0]))
 
 
 def _read_text(path) -> list[str]:

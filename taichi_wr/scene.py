@@ -208,9 +208,14 @@ _CHOICES = {
 }
 
 
+_ANY_FIELDS = {("poses", "y_mm"), ("poses", "yaw_mrad")}
+
+
 def _check_value(where: str, section: str, key: str, value, default):
     """Type-check one value against the field's default; return it converted (int -> float)."""
     name = f"[{section}] {key}"
+    if (section, key) in _ANY_FIELDS:
+        default = None  # "START:STOP:STEP", a number or a list: checked below
     if (section, key) in _CHOICES and value not in _CHOICES[(section, key)]:
         raise ConfigError(f"{where}: {name} = {value!r}: expected one of {', '.join(_CHOICES[(section, key)])}")
     if isinstance(default, bool):

@@ -39,12 +39,15 @@ def parse_range(text, what: str) -> np.ndarray:
         except ValueError:
             raise ConfigError(f"{what}: {text!r}: expected START:STOP:STEP or a comma-separated list of numbers") from None
         if ":" in s:
-            if len(parts) != 3:
-                raise ConfigError(f"{what}: {text!r}: expected START:STOP:STEP (three numbers)")
+            if len(parts) != 3 or not all(math.isfinite(v) for v in parts):
+                raise ConfigError(f"{what}: {text!r}: expected START:STOP:STEP (three finite numbers)")
             start, stop, step = parts
             if not (step > 0 and stop >= start):
                 raise ConfigError(f"{what}: {text!r}: expected START:STOP:STEP with STEP > 0 and STOP >= START")
-            count = int(math.floor((stop - start) / step + 1e-9)) + 1
+            ratio = (stop - start) / step
+            if not math.isfinite(ratio) or ratio > 1_000_000:
+                raise ConfigError(f"{what}: {text!r} gives more than 1000000 values")
+            count = int(math.floor(ratio + 1e-9)) + 1
             if count > 1_000_000:
                 raise ConfigError(f"{what}: {text!r} gives {count} values; at most 1000000")
             values = start + step * np.arange(count)
@@ -59,7 +62,13 @@ def read_poses_csv(path) -> tuple[np.ndarray, np.ndarray]:
     if not path.is_file():
         raise ConfigError(f"{path}: poses file not found")
     ys, yaws = [], []
-    with path.open(newline="") as fh:
+    try:
+        text = path.read_text(encoding="utf-8-sig")
+    except UnicodeDecodeError:
+        raise ConfigError(f"{path}: not a UTF-8 text file (expected CSV with columns y_mm,yaw_mrad)") from None
+    import io  # noqa: PLC0415
+
+    with io.StringIO(text, newline="") as fh:
         reader = csv.DictReader(fh)
         missing = {"y_mm", "yaw_mrad"} - set(reader.fieldnames or ())
         if missing:
@@ -78,8 +87,28 @@ def read_poses_csv(path) -> tuple[np.ndarray, np.ndarray]:
     return np.array(ys), np.array(yaws)
 
 
+_TRACK_RANGES_MM = {
+    "gauge_mm": (500.0, 2500.0),
+    "gauge_depth_mm": (0.0, 50.0),
+    "flange_back_mm": (500.0, 2500.0),
+    "tape_offset_mm": (0.0, 200.0),
+    "r0_mm": (100.0, 1000.0),
+}
+
+
 def build_layout(scene: Scene) -> TrackLayout:
+    """TrackLayout (SI) from [track]; range errors name the scene key and its unit."""
     t = scene.track
+    for key, (lo, hi) in _TRACK_RANGES_MM.items():
+        value = getattr(t, key)
+        if not lo <= value <= hi:
+            raise ConfigError(f"[track] {key} = {value!r}: expected {lo:g} .. {hi:g} mm")
+    for key in ("r0_left_mm", "r0_right_mm"):
+        value = getattr(t, key)
+        if value != 0.0 and not 100.0 <= value <= 1000.0:
+            raise ConfigError(f"[track] {key} = {value!r}: expected 100 .. 1000 mm (0 = r0_mm)")
+    if t.rail_y0_mm != 0.0 and not 200.0 <= t.rail_y0_mm <= 1500.0:
+        raise ConfigError(f"[track] rail_y0_mm = {t.rail_y0_mm!r}: expected 200 .. 1500 mm (0 = gauge rule)")
     r0 = t.r0_mm
     return TrackLayout(
         gauge=t.gauge_mm * 1e-3,
@@ -93,13 +122,39 @@ def build_layout(scene: Scene) -> TrackLayout:
     )
 
 
-def _reader_options(options: dict, where: str) -> dict:
-    allowed = {"units", "flange_side", "z_up", "bounds", "delimiter", "skip_header", "mirror_y", "mirror_z"}
+#: Reader options by format, with their types: an option applies to the formats that have it
+#: (e.g. ``z_up`` to plain y-z files; a SIMPACK file states its own conventions).
+_READER_OPTIONS = {
+    "units": ("xy", str),
+    "flange_side": ("xy", str),
+    "z_up": ("xy", bool),
+    "delimiter": ("xy", str),
+    "skip_header": ("xy", int),
+    "mirror_y": ("miniprof", bool),
+    "mirror_z": ("miniprof", bool),
+    "bounds": ("all", list),
+}
+_FORMAT_BY_SUFFIX = {".prw": "simpack", ".prr": "simpack", ".ban": "miniprof", ".whl": "miniprof"}
+
+
+def _reader_options(options: dict, where: str, path: Path) -> dict:
+    """Check the reader options' names and types; keep those that apply to this file's format."""
+    fmt = _FORMAT_BY_SUFFIX.get(path.suffix.lower(), "xy")
     out = {}
     for key, value in options.items():
-        if key not in allowed:
-            raise ConfigError(f"{where}: unknown profile reader option {key!r}; expected one of: {', '.join(sorted(allowed))}")
-        out[key] = tuple(value) if key == "bounds" else value
+        if key not in _READER_OPTIONS:
+            raise ConfigError(f"{where}: unknown profile reader option {key!r}; expected one of: {', '.join(sorted(_READER_OPTIONS))}")
+        applies, kind = _READER_OPTIONS[key]
+        bad = not isinstance(value, kind) or (kind is int and isinstance(value, bool))
+        if key == "bounds":
+            bad = not (isinstance(value, (list, tuple)) and len(value) == 2
+                       and all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in value)
+                       and value[0] < value[1])
+        if bad:
+            expected = "[YMIN_MM, YMAX_MM] with YMIN < YMAX" if key == "bounds" else kind.__name__
+            raise ConfigError(f"{where}: {key} = {value!r}: expected {expected}")
+        if applies in ("all", fmt):
+            out[key] = tuple(value) if key == "bounds" else value
     return out
 
 
@@ -111,19 +166,29 @@ def load_profiles(scene: Scene):
         ("wheel", p.wheel_left, p.wheel_right, p.wheel, p.wheel_options),
         ("rail", p.rail_left, p.rail_right, p.rail, p.rail_options),
     ):
-        opts = _reader_options(options, f"[profiles] {kind}_options")
         pair = []
         for side, path in (("left", left or both), ("right", right or both)):
             if not path:
                 raise ConfigError(f"[profiles] {kind}: no {kind} profile given for the {side} side ({kind} = \"FILE\")")
-            pair.append(read_profile(scene.resolve(path), kind=kind, **opts))
+            file = scene.resolve(path)
+            opts = _reader_options(options, f"[profiles] {kind}_options", file)
+            pair.append(read_profile(file, kind=kind, **opts))
         out.append(pair)
     (wl, wr), (rl, rr) = out
     return wl, wr, rl, rr
 
 
 def contact_options(scene: Scene, layout: TrackLayout) -> ContactOptions:
+    """ContactOptions (SI) from [contact]; range errors name the scene key and its unit."""
     c = scene.contact
+    if not 0.0 <= c.penetration_mm < 10.0:
+        raise ConfigError(f"[contact] penetration_mm = {c.penetration_mm!r}: expected 0 (use wheel_load_n) .. 10 mm")
+    if not 1e-12 <= c.eps_t_mm <= 1e-2:
+        raise ConfigError(f"[contact] eps_t_mm = {c.eps_t_mm!r}: expected 1e-12 .. 1e-2 mm")
+    if not 0.0 <= c.eps_s <= 10.0:
+        raise ConfigError(f"[contact] eps_s = {c.eps_s!r}: expected a slope difference 0 .. 10")
+    if not c.wheel_load_n > 0:
+        raise ConfigError(f"[contact] wheel_load_n = {c.wheel_load_n!r}: expected a positive force in N")
     if c.penetration_mm > 0:
         approach = c.penetration_mm * 1e-3
     else:
@@ -155,6 +220,13 @@ def pose_grid(scene: Scene) -> tuple[np.ndarray, np.ndarray]:
     if np.any(np.abs(yaw_mrad) > 200):
         raise ConfigError("[poses] yaw_mrad: yaw angles must lie within +-200 mrad")
     return y_mm * 1e-3, yaw_mrad * 1e-3
+
+
+def start_taichi(scene: Scene) -> None:
+    """Start Taichi on the scene's arch, after all input has been checked (no start-up for bad input)."""
+    from taichi_wr import _runtime  # noqa: PLC0415
+
+    _runtime.init(scene.job.arch)
 
 
 def solve_chunked(model, y, yaw, options, *, progress: bool = True, return_distance=False) -> StaticContactResult:
@@ -190,6 +262,7 @@ def concatenate_results(model, parts) -> StaticContactResult:
 def geometry_summary(res: StaticContactResult) -> list[dict]:
     """One row per yaw angle: poses, converged, multi-point poses per wheel, their y range, max Delta-r."""
     rows = []
+    ok = res.status == 0
     for yaw in np.unique(res.yaw):
         sel = res.yaw == yaw
         multi_l = sel & (res.n_contacts[:, 0] > 1)
@@ -203,7 +276,7 @@ def geometry_summary(res: StaticContactResult) -> list[dict]:
             "multi_point_left": int(multi_l.sum()),
             "multi_point_right": int(multi_r.sum()),
             "multi_point_y_mm": [round(float(y_multi.min()), 4), round(float(y_multi.max()), 4)] if multi.any() else [],
-            "max_abs_delta_r_mm": round(float(np.max(np.abs(res.delta_r[sel]))) * 1e3, 6),
+            "max_abs_delta_r_mm": round(float(np.max(np.abs(res.delta_r[sel & ok]), initial=0.0)) * 1e3, 6),
         })
     return rows
 
@@ -224,13 +297,23 @@ def _safe_write(fn, path: Path):
         raise ConfigError(f"{path}: cannot write ({exc.strerror or exc})") from None
 
 
+PLOT_SUFFIXES = (".png", ".pdf", ".svg")
+
+
+def check_plot_path(path, what: str = "plot") -> None:
+    if path is not None and Path(path).suffix.lower() not in PLOT_SUFFIXES:
+        raise ConfigError(f"{what} {path}: expected a file name ending in {', '.join(PLOT_SUFFIXES)}")
+
+
 def run_geometry(scene: Scene, *, csv_path=None, plot_path=None, out_dir=None, progress=True) -> dict:
     """Static contact study of a scene. Writes CSV / PNG / summary.json where asked."""
     from taichi_wr import plotting  # noqa: PLC0415 - matplotlib only when plotting
 
+    check_plot_path(plot_path)
     y, yaw = pose_grid(scene)  # cheap checks first: bad poses fail before any profile work
     model, layout = build_model(scene)
     options = contact_options(scene, layout)
+    start_taichi(scene)
     res = solve_chunked(model, y, yaw, options, progress=progress)
     rows = geometry_summary(res)
     written = {}
@@ -292,9 +375,14 @@ def delta_r_function(scene: Scene, model, layout, *, progress=True):
 
 def run_conicity(scene: Scene, *, csv_path=None, plot_path=None, delta_r_csv=None, out_dir=None, progress=True) -> dict:
     """Delta-r(y) and EN 15302 equivalent conicity of a scene's profile pair."""
+    check_plot_path(plot_path)
+    if scene.conicity.e_mm < 0:
+        raise ConfigError(f"[conicity] e_mm = {scene.conicity.e_mm!r}: expected > 0 mm (0 = the taping lines)")
     from taichi_wr.conicity import equivalent_conicity, max_amplitude_m, plot_conicity, write_conicity_csv  # noqa: PLC0415
 
     model, layout = build_model(scene)
+    parse_range(scene.conicity.amplitudes_mm, "[conicity] amplitudes_mm")  # check before solving
+    start_taichi(scene)
     y, res = delta_r_function(scene, model, layout, progress=progress)
     bad = res.status != 0
     if bad.any():

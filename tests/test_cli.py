@@ -89,6 +89,11 @@ def test_every_scene_runs(scene, tmp_path, capsys):
     assert code == 0, err
     summary = json.loads((tmp_path / "out" / "summary.json").read_text())
     assert summary["name"] == scene.stem
+    if summary["job"] == "geometry":
+        assert summary["status"] == {"ok": summary["poses"]}, summary["status"]
+        assert all(row["max_abs_delta_r_mm"] < 30 for row in summary["by_yaw"])
+    else:
+        assert all(0.0 < row["tan_gamma_e"] < 1.0 and row["status"] == "ok" for row in summary["table"])
     for path in summary["files"].values():
         assert Path(path).is_file()
 
@@ -108,6 +113,20 @@ def test_every_scene_runs(scene, tmp_path, capsys):
         (["run", ROOT / "scenes" / "lma_fig9.toml", "-o", "contact.n_pointz=3"], "unknown key 'n_pointz' in [contact]"),
         (["run", ROOT / "scenes" / "lma_fig9.toml", "-o", "contact.n_points=many"], "expected an integer"),
         (["run", ROOT / "scenes" / "lma_fig9.toml", "-o", "contact.tread=new"], "expected one of worn, conical"),
+        (["run", ROOT / "scenes" / "lma_fig9.toml", "-o", "track.r0_mm=5000"], "[track] r0_mm = 5000.0: expected 100 .. 1000 mm"),
+        (["run", ROOT / "scenes" / "lma_fig9.toml", "-o", "contact.penetration_mm=-1"], "[contact] penetration_mm"),
+        (["run", ROOT / "scenes" / "lma_fig9.toml", "-o", "profiles.wheel_options={bounds=5}"], "bounds = 5"),
+        (["run", ROOT / "scenes" / "lma_fig9.toml", "-o", 'profiles.wheel_options={z_up="yes"}'], "z_up = 'yes'"),
+        (["run", ROOT / "scenes" / "lma_fig9.toml", "-o", "nosuch.key=1"], "unknown table [nosuch]"),
+        (["geometry", "--wheel", PROFILES / "MBench_S1002_v3.prw", "--rail", PROFILES / "MBench_UIC60_v3.prr", "--y", "0:inf:1"],
+         "three finite numbers"),
+        (["geometry", "--wheel", PROFILES / "MBench_S1002_v3.prw", "--rail", PROFILES / "MBench_UIC60_v3.prr", "--y", "0:1:1",
+          "--plot", "x.xyz"], "expected a file name ending in .png"),
+        (["geometry", "--wheel", PROFILES / "MBench_S1002_v3.prw", "--rail", PROFILES / "LMA_reconstructed.txt", "--rail-z", "up",
+          "--rail-cant", "file", "--y", "0:1:1"], "is this a wheel profile"),
+        (["geometry", "--wheel", PROFILES / "MBench_S1002_v3.prw", "--bogus"], "unrecognized arguments: --bogus"),
+        (["conicity", "--wheel", PROFILES / "MBench_S1002_v3.prw", "--rail", PROFILES / "MBench_UIC60_v3.prr", "--rail-cant", "file",
+          "--amplitudes", "1:inf:1"], "amplitudes_mm"),
     ],
 )
 def test_bad_input_gives_one_clear_error_line(argv, message, capsys):
@@ -116,6 +135,21 @@ def test_bad_input_gives_one_clear_error_line(argv, message, capsys):
     lines = err.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("taichi-wr: error:"), err
     assert message in lines[0]
+
+
+def test_poses_file_that_is_not_text(tmp_path, capsys):
+    poses = tmp_path / "poses.csv"
+    poses.write_bytes(bytes(range(256)))
+    code, out, err = _run(["geometry", "--wheel", PROFILES / "MBench_S1002_v3.prw", "--rail", PROFILES / "MBench_UIC60_v3.prr",
+                           "--poses", poses], capsys)
+    assert code == 2 and "not a UTF-8 text file" in err and len(err.strip().splitlines()) == 1
+
+
+def test_plain_file_options_do_not_apply_to_simpack_files(tmp_path, capsys):
+    code, out, err = _run(["geometry", "--wheel", PROFILES / "MBench_S1002_v3.prw", "--rail", PROFILES / "MBench_UIC60_v3.prr",
+                           "--rail-cant", "file", "--units", "mm", "--wheel-z", "down", "--y", "0", "--n-points", "300",
+                           "--quiet"], capsys)
+    assert code == 0, err
 
 
 def test_bad_poses_file_names_file_and_line(tmp_path, capsys):
