@@ -119,7 +119,9 @@ def _print_geometry(summary, out) -> None:
                        "multi_point_y_mm", "max_abs_delta_r_mm"], out)
     status = summary["status"]
     if set(status) != {"ok"}:
-        print(f"warning: solver status counts {status}", file=out)
+        failed = {k: v for k, v in status.items() if k != "ok"}
+        print(f"warning: {sum(failed.values())} poses not solved to eps_t: {failed}; the CSV leaves roll, dz and "
+              "contacts empty where there is no solution", file=out)
     for key, value in summary["files"].items():
         print(f"{key}: {value}", file=out)
 

@@ -172,3 +172,17 @@ def test_distance_plot_of_one_pose(tmp_path, capsys):
     code, out, err = _run(["geometry", "--wheel", PROFILES / "MBench_S1002_v3.prw", "--rail", PROFILES / "MBench_UIC60_v3.prr",
                            "--rail-cant", "file", "--y", "0:1:1", "--distance-plot", out_png, "--distance-pose", "5"], capsys)
     assert code == 2 and "--distance-pose" in err
+
+
+def test_poses_without_solution_have_empty_fields(tmp_path, capsys):
+    poses = tmp_path / "poses.csv"
+    poses.write_text("y_mm,yaw_mrad\n0,0\n95,190\n")
+    out_csv = tmp_path / "p.csv"
+    code, out, err = _run(["geometry", "--wheel", PROFILES / "MBench_S1002_v3.prw", "--rail", PROFILES / "MBench_UIC60_v3.prr",
+                           "--rail-cant", "file", "--poses", poses, "--n-points", "400", "--csv", out_csv], capsys)
+    assert code == 0, err
+    rows = _rows(out_csv)
+    far = [r for r in rows if r["pose"] == "1"]
+    assert len(far) == 2 and all(r["n_contacts"] == "0" and r["roll_rad"] == "" and r["dz_mm"] == "" for r in far)
+    assert "warning: 1 poses not solved" in out
+    assert all(r["roll_rad"] != "" for r in rows if r["pose"] == "0")

@@ -362,7 +362,6 @@ def side_contacts(
     rep_t = 0.0
     rep_gap = 0.0
     rep_slope = 0.0
-    prev_gap = 0.0
     hump = -BIG
     g_prev2 = BIG
     g_prev = BIG
@@ -406,14 +405,15 @@ def side_contacts(
                     have = 1
                     rep_i, rep_t, rep_gap, rep_slope = i, t, gref, slope
                 else:
-                    sep18 = (hump > prev_gap + (approach - prev_gap)) and (hump > gref + (approach - gref))
+                    # Eq 18 with the static penetrations delta = approach - gap of both candidates:
+                    # dz_B > dz_i + delta_i and dz_B > dz_j + delta_j both read hump > approach.
+                    sep18 = hump > approach
                     sep19 = ti.abs(slope - rep_slope) >= eps_s
                     if sep18 or sep19:
                         close_now = 1
                         new_i, new_t, new_gap, new_slope = i, t, gref, slope
                     elif gref < rep_gap:
                         rep_i, rep_t, rep_gap, rep_slope = i, t, gref, slope
-                prev_gap = gref
                 hump = -BIG
             else:
                 hump = ti.max(hump, g_prev)

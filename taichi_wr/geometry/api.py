@@ -38,6 +38,8 @@ from taichi_wr.geometry._common import (
     S_NCOL,
     S_NCONT,
     S_OVERFLOW,
+    STATUS_NO_BRACKET,
+    STATUS_NO_CONTACT,
     STATUS_OK,
     STATUS_TEXT,
     ContactOptions,
@@ -159,8 +161,9 @@ class StaticContactResult:
     def rows(self):
         """Yield one dict per (pose, side, contact) with the :data:`CSV_COLUMNS` keys (units in names).
 
-        A wheel without contact (status "no rail below a wheel") gets one row with n_contacts = 0
-        and empty contact fields.
+        A pose without a solution (status "no rail below a wheel" or "no bracket") gets one row per
+        wheel with n_contacts = 0 and empty roll, dz and contact fields; a pose whose roll did not
+        converge to eps_t keeps the best roll found (see ``status``).
         """
         wy, ry = self.wheel_lateral_mm(), self.rail_lateral_mm()
 
@@ -168,15 +171,16 @@ class StaticContactResult:
             return format(float(value) + 0.0, spec)  # + 0.0 turns -0.0 into 0.0
 
         for b in range(self.n_poses):
+            solved = int(self.status[b]) not in (STATUS_NO_BRACKET, STATUS_NO_CONTACT)
             base = {
                 "pose": b,
                 "y_mm": fmt(self.y[b] * 1e3, ".6f"),
                 "yaw_mrad": fmt(self.yaw[b] * 1e3, ".6f"),
-                "roll_rad": fmt(self.roll[b], ".9e"),
-                "dz_mm": fmt(self.dz[b] * 1e3, ".6f"),
+                "roll_rad": fmt(self.roll[b], ".9e") if solved else "",
+                "dz_mm": fmt(self.dz[b] * 1e3, ".6f") if solved else "",
             }
             for k in range(2):
-                nc = int(self.n_contacts[b, k])
+                nc = int(self.n_contacts[b, k]) if solved else 0
                 if nc == 0:
                     yield {**base, "side": SIDE_NAMES[k], "n_contacts": 0, "contact": "", "wheel_y_mm": "",
                            "rail_y_mm": "", "rolling_radius_mm": "", "contact_angle_rad": "", "gap_mm": ""}
@@ -190,7 +194,7 @@ class StaticContactResult:
                         "rail_y_mm": fmt(ry[b, k, c], ".6f"),
                         "rolling_radius_mm": fmt(self.contact["rolling_radius"][b, k, c] * 1e3, ".6f"),
                         "contact_angle_rad": fmt(self.contact["contact_angle"][b, k, c], ".9f"),
-                        "gap_mm": fmt(self.contact["gap"][b, k, c] * 1e3, ".9f"),
+                        "gap_mm": fmt(max(self.contact["gap"][b, k, c], 0.0) * 1e3, ".9f"),
                     }
 
     def write_csv(self, path) -> Path:

@@ -360,7 +360,6 @@ def detect_contacts(side, gap, y, zc_final, roll, yaw, options):
     clusters = []  # [index, t, refined gap, slope]
     overflow = False
     current = None
-    prev_gap = 0.0
     last = -1
     for i in minima:
         t, gref = _local_min_refine(gap, i)
@@ -373,16 +372,15 @@ def detect_contacts(side, gap, y, zc_final, roll, yaw, options):
             current = [i, t, gref, slope]
         else:
             hump = gap[last + 1 : i].max() if i > last + 1 else -BIG
-            pen_prev = options.approach - prev_gap
-            pen_new = options.approach - gref
-            sep18 = hump > prev_gap + pen_prev and hump > gref + pen_new
+            # Eq 18 with the static penetrations delta = approach - gap of both candidates:
+            # dz_B > dz_i + delta_i and dz_B > dz_j + delta_j both read hump > approach.
+            sep18 = hump > options.approach
             sep19 = abs(slope - current[3]) >= options.eps_s
             if sep18 or sep19:
                 overflow |= _close(clusters, current)
                 current = [i, t, gref, slope]
             elif gref < current[2]:
                 current = [i, t, gref, slope]
-        prev_gap = gref
         last = i
     if current is not None:
         overflow |= _close(clusters, current)
