@@ -47,5 +47,10 @@ def test_delta_r_function_matches_the_reference_on_the_tread(results, case):
     ref = read_en15302_reference(case, REFERENCE_DIR)
     ours = np.interp(ref.y_m, r.y_m, r.delta_r_m)
     tread = np.abs(ref.y_m) <= 0.005
-    # Contact-jump grid points aside, the rigid zero-roll Delta-r agrees to 0.1 mm (measured 0.094).
-    assert np.max(np.abs(ours - ref.delta_r_m)[tread]) < 1.0e-4
+    dev = np.abs(ours - ref.delta_r_m)[tread]
+    # Rigid zero-roll Delta-r on the tread: measured max 0.094 (E1), 0.080 (E4), 0.097 (E9) mm,
+    # median 0.025 / 0.017 / 0.012 mm. The reference rises smoothly where our C1 steps between
+    # minima of the near-conformal tread that differ by < 1 um; an independent rigid recomputation
+    # (refdata SOURCE.md) finds the same maxima (0.092, 0.081, 0.095 mm).
+    assert np.max(dev) < 1.0e-4
+    assert np.median(dev) < 3.0e-5
