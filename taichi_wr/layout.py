@@ -197,6 +197,10 @@ def _gauge_point(spline: ProfileSpline, cant: float, depth: float) -> tuple[floa
     """(u' of the gauge point, h' of the top of rail) of a rail rotated by ``cant`` [rad].
 
     The gauge point is the innermost point of the head within ``depth`` below the top of rail.
+    A profile that ends on a (near-)vertical gauge face above that depth (slope > 5, e.g. the
+    idealised 60E1 with its vertical flanks cut off) is taken to continue straight down from its
+    end, so its end point is the gauge point; this assumes the face does not lean inward below
+    the end (true for an uncanted or inward-inclined head).
     """
     u = np.linspace(spline.u_min, spline.u_max, 20001)
     h = spline.height(u)
