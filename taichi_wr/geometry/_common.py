@@ -41,6 +41,23 @@ S_NCOL = 4
 ) = range(13)
 C_NCOL = 13
 
+#: Names of the per-contact output fields (``StaticContactResult.contact``) and their columns.
+CONTACT_FIELDS = {
+    "wheel_u": C_WHEEL_U,
+    "rail_q": C_RAIL_Q,
+    "rail_z": C_RAIL_Z,
+    "x": C_X,
+    "y": C_Y,
+    "z": C_Z,
+    "rolling_radius": C_RADIUS,
+    "contact_angle": C_ANGLE,
+    "gap": C_GAP,
+    "wheel_curvature": C_WHEEL_CURV,
+    "rail_curvature": C_RAIL_CURV,
+    "wheel_slope": C_WHEEL_SLOPE,
+    "point_index": C_INDEX,
+}
+
 #: Solver status codes (``pose_out[:, P_STATUS]``).
 STATUS_OK = 0
 STATUS_NO_BRACKET = 1

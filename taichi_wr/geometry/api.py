@@ -10,40 +10,8 @@ import numpy as np
 
 from taichi_wr import _runtime
 from taichi_wr.errors import ConfigError
-from taichi_wr.geometry._common import (
-    BIG,
-    C_ANGLE,
-    C_GAP,
-    C_INDEX,
-    C_NCOL,
-    C_RADIUS,
-    C_RAIL_CURV,
-    C_RAIL_Q,
-    C_RAIL_Z,
-    C_WHEEL_CURV,
-    C_WHEEL_SLOPE,
-    C_WHEEL_U,
-    C_X,
-    C_Y,
-    C_Z,
-    MAX_CONTACTS,
-    P_ITER,
-    P_NCOL,
-    P_RESID,
-    P_ROLL,
-    P_STATUS,
-    P_ZC,
-    S_C1,
-    S_DMIN,
-    S_NCOL,
-    S_NCONT,
-    S_OVERFLOW,
-    STATUS_NO_BRACKET,
-    STATUS_NO_CONTACT,
-    STATUS_OK,
-    STATUS_TEXT,
-    ContactOptions,
-)
+from taichi_wr.geometry import _common as ids
+from taichi_wr.geometry._common import ContactOptions
 from taichi_wr.layout import SIDE_NAMES, ContactModel
 
 #: CSV columns of the static geometry output (a contract: other tools read these names).
@@ -63,21 +31,7 @@ CSV_COLUMNS = (
     "gap_mm",
 )
 
-_CONTACT_FIELDS = {
-    "wheel_u": C_WHEEL_U,
-    "rail_q": C_RAIL_Q,
-    "rail_z": C_RAIL_Z,
-    "x": C_X,
-    "y": C_Y,
-    "z": C_Z,
-    "rolling_radius": C_RADIUS,
-    "contact_angle": C_ANGLE,
-    "gap": C_GAP,
-    "wheel_curvature": C_WHEEL_CURV,
-    "rail_curvature": C_RAIL_CURV,
-    "wheel_slope": C_WHEEL_SLOPE,
-    "point_index": C_INDEX,
-}
+_CONTACT_FIELDS = ids.CONTACT_FIELDS
 
 
 @dataclass
@@ -88,7 +42,7 @@ class StaticContactResult:
         y: (B,) lateral displacement [m], left positive. yaw: (B,) [rad], counter-clockwise from above.
         roll: (B,) roll angle [rad], right-hand about +x (left wheel up is positive).
         dz: (B,) wheelset-centre height above the track plane minus the mean nominal radius [m].
-        status: (B,) solver status (0 ok; see ``STATUS_TEXT``). iterations: (B,) roll iterations.
+        status: (B,) solver status (0 ok; see ``STATUS_TEXT`` in _common). iterations: (B,) roll iterations.
         residual: (B,) final |dmin_left - dmin_right| [m].
         n_contacts: (B, 2) contacts per wheel. overflow: (B, 2) more than MAX_CONTACTS were found.
         c1: (B, 2) slot of the first (deepest) contact. dmin: (B, 2) minimum distance at the
@@ -125,7 +79,7 @@ class StaticContactResult:
 
     def c1_field(self, name: str) -> np.ndarray:
         """(B, 2) value of a contact field at C1 of each wheel (0 where the wheel has no contact)."""
-        slot = np.clip(self.c1, 0, MAX_CONTACTS - 1)
+        slot = np.clip(self.c1, 0, ids.MAX_CONTACTS - 1)
         vals = np.take_along_axis(self.contact[name], slot[..., None], axis=2)[..., 0]
         return np.where(self.c1 >= 0, vals, 0.0)
 
@@ -171,7 +125,7 @@ class StaticContactResult:
             return format(float(value) + 0.0, spec)  # + 0.0 turns -0.0 into 0.0
 
         for b in range(self.n_poses):
-            solved = int(self.status[b]) not in (STATUS_NO_BRACKET, STATUS_NO_CONTACT)
+            solved = int(self.status[b]) not in (ids.STATUS_NO_BRACKET, ids.STATUS_NO_CONTACT)
             base = {
                 "pose": b,
                 "y_mm": fmt(self.y[b] * 1e3, ".6f"),
@@ -209,7 +163,7 @@ class StaticContactResult:
     def status_summary(self) -> dict:
         """{status text: count} over all poses."""
         codes, counts = np.unique(self.status, return_counts=True)
-        return {STATUS_TEXT.get(int(c), str(c)): int(n) for c, n in zip(codes, counts)}
+        return {ids.STATUS_TEXT.get(int(c), str(c)): int(n) for c, n in zip(codes, counts)}
 
 
 def _as_pose_arrays(y, yaw):
@@ -237,9 +191,9 @@ def solve_static_taichi(model: ContactModel, y, yaw, options: ContactOptions, *,
 
     nb = len(y)
     n = model.n_points
-    pose = np.zeros((nb, P_NCOL))
-    side = np.zeros((nb, 2, S_NCOL))
-    contact = np.zeros((nb, 2, MAX_CONTACTS, C_NCOL))
+    pose = np.zeros((nb, ids.P_NCOL))
+    side = np.zeros((nb, 2, ids.S_NCOL))
+    contact = np.zeros((nb, 2, ids.MAX_CONTACTS, ids.C_NCOL))
     dshape = (nb, 2, n) if return_distance else (1, 1, 1)
     dist = np.zeros(dshape)
     dist_y = np.zeros(dshape)
@@ -309,25 +263,25 @@ def solve_static(
 
 def result_from_raw(model, y, yaw, raw) -> StaticContactResult:
     pose, side, contact = raw["pose"], raw["side"], raw["contact"]
-    n_contacts = side[:, :, S_NCONT].astype(np.int64)
-    valid = np.arange(MAX_CONTACTS)[None, None, :] < n_contacts[:, :, None]
+    n_contacts = side[:, :, ids.S_NCONT].astype(np.int64)
+    valid = np.arange(ids.MAX_CONTACTS)[None, None, :] < n_contacts[:, :, None]
     fields = {name: np.where(valid, contact[..., col], 0.0) for name, col in _CONTACT_FIELDS.items()}
     distance = raw.get("distance")
     if distance is not None:
-        distance = np.where(distance >= 0.5 * BIG, np.inf, distance)
+        distance = np.where(distance >= 0.5 * ids.BIG, np.inf, distance)
     return StaticContactResult(
         model=model,
         y=y,
         yaw=yaw,
-        roll=pose[:, P_ROLL],
-        dz=pose[:, P_ZC] - model.layout.r0_mean,
-        status=pose[:, P_STATUS].astype(np.int64),
-        iterations=pose[:, P_ITER].astype(np.int64),
-        residual=pose[:, P_RESID],
+        roll=pose[:, ids.P_ROLL],
+        dz=pose[:, ids.P_ZC] - model.layout.r0_mean,
+        status=pose[:, ids.P_STATUS].astype(np.int64),
+        iterations=pose[:, ids.P_ITER].astype(np.int64),
+        residual=pose[:, ids.P_RESID],
         n_contacts=n_contacts,
-        overflow=side[:, :, S_OVERFLOW] > 0.5,
-        c1=side[:, :, S_C1].astype(np.int64),
-        dmin=side[:, :, S_DMIN],
+        overflow=side[:, :, ids.S_OVERFLOW] > 0.5,
+        c1=side[:, :, ids.S_C1].astype(np.int64),
+        dmin=side[:, :, ids.S_DMIN],
         contact=fields,
         valid=valid,
         distance=distance,
@@ -337,4 +291,4 @@ def result_from_raw(model, y, yaw, raw) -> StaticContactResult:
 
 def ok_fraction(result: StaticContactResult) -> float:
     """Fraction of poses whose roll iteration converged."""
-    return float(np.mean(result.status == STATUS_OK))
+    return float(np.mean(result.status == ids.STATUS_OK))
