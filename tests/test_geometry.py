@@ -13,7 +13,7 @@ import pytest
 from scipy.optimize import brentq
 
 from taichi_wr.errors import ConfigError
-from taichi_wr.geometry import MAX_CONTACTS, ContactOptions, solve_static, static_penetration
+from taichi_wr.geometry import MAX_CONTACTS, ContactOptions, solve_at_pose, solve_static, static_penetration
 from taichi_wr.geometry._common import STATUS_OK
 from taichi_wr.geometry.reference import rail_lookup, tracing_line
 from taichi_wr.layout import TrackLayout, build_contact_model
@@ -495,3 +495,65 @@ def test_hollow_worn_lma_gives_two_point_tread_contact():
     # The second contact's gap lies within the default approach eps_d (0.0689 mm: 70 kN, R 0.43 m).
     assert 0.0 < res.contact["gap"][0, 0, :2].max() <= ContactOptions().approach
     assert (res.n_contacts[1:] == 1).all()
+
+
+# ----------------------------------------------------------------------------------------------
+# The building blocks at a given pose (what a dynamics step calls): solve_at_pose
+# ----------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("single_point", [False, True])
+def test_contact_at_pose_taichi_matches_numpy(single_point):
+    model = worn_model()
+    y, yaw = random_poses(40, seed=21)
+    static = solve_static(model, y, yaw)
+    rng = np.random.default_rng(22)
+    dz = static.dz - rng.uniform(-2e-5, 2e-4, len(y))  # some wheels lifted, most penetrating
+    roll = static.roll + rng.uniform(-2e-4, 2e-4, len(y))
+    rail_dy, rail_dz = rng.uniform(-1e-3, 1e-3, (len(y), 2)), rng.uniform(-1e-3, 1e-3, (len(y), 2))
+    kw = dict(rail_dy=rail_dy, rail_dz=rail_dz, single_point=single_point)
+    res_ti = solve_at_pose(model, y, dz, roll, yaw, **kw)
+    res_np = solve_at_pose(model, y, dz, roll, yaw, backend="numpy", **kw)
+    _compare(res_ti, res_np, "at pose")
+    np.testing.assert_allclose(res_ti.penetration, res_np.penetration, rtol=0, atol=_TI_NP_ATOL)
+    assert (res_ti.penetration[res_ti.valid] > 0).all()
+    lifted = res_ti.dmin >= 0
+    assert (res_ti.n_contacts[lifted] == 0).all() and (res_ti.n_contacts[~lifted] >= 1).all()
+
+
+def test_contact_at_pose_reproduces_the_static_solution():
+    """Lower each static solution by the approach eps_d: the same contacts, C1 penetrating by eps_d
+    (to the roll tolerance), the other contacts by eps_d - gap."""
+    model = manchester_model()
+    y, yaw = random_poses(24, seed=23)
+    static = solve_static(model, y, yaw)
+    approach = ContactOptions().approach
+    at = solve_at_pose(model, y, static.dz - approach, static.roll, yaw)
+    np.testing.assert_array_equal(at.n_contacts, static.n_contacts)
+    for name in ("wheel_u", "rail_q", "rolling_radius", "contact_angle", "x", "y"):
+        np.testing.assert_allclose(at.contact[name], static.contact[name], rtol=0, atol=1e-12, err_msg=name)
+    c1_pen = np.take_along_axis(at.penetration, at.c1[..., None], axis=2)[..., 0]
+    np.testing.assert_allclose(c1_pen, approach, rtol=0, atol=ContactOptions().eps_t)
+    np.testing.assert_allclose(at.penetration[at.valid], (approach - static.contact["gap"])[at.valid],
+                               rtol=0, atol=ContactOptions().eps_t)
+
+
+def test_contact_at_pose_moves_with_the_rails():
+    """Shifting both rails and the wheelset by the same lateral and vertical amounts changes no
+    gap, penetration or position on the profiles; the track-frame position moves with them."""
+    model = lma_model()
+    y, yaw = random_poses(16, seed=24, y_max=0.008)
+    static = solve_static(model, y, yaw)
+    dz = static.dz - 5e-5
+    base = solve_at_pose(model, y, dz, static.roll, yaw)
+    shift_y, shift_z = 7e-4, -4e-4
+    moved = solve_at_pose(model, y + shift_y, dz + shift_z, static.roll, yaw, rail_dy=shift_y, rail_dz=shift_z)
+    np.testing.assert_array_equal(moved.n_contacts, base.n_contacts)
+    np.testing.assert_allclose(moved.penetration, base.penetration, rtol=0, atol=1e-12)
+    for name in ("wheel_u", "rail_q", "contact_angle", "gap"):
+        np.testing.assert_allclose(moved.contact[name], base.contact[name], rtol=0, atol=1e-11, err_msg=name)
+    np.testing.assert_allclose(moved.contact["y"], np.where(base.valid, base.contact["y"] + shift_y, 0.0), atol=1e-11)
+    # The left rail alone moved by 1 mm: the left wheel's minimum changes, the right one's not.
+    apart = solve_at_pose(model, y, dz, static.roll, yaw, rail_dy=[1e-3, 0.0])
+    np.testing.assert_allclose(apart.dmin[:, 1], base.dmin[:, 1], rtol=0, atol=1e-15)
+    assert np.all(apart.dmin[:, 0] != base.dmin[:, 0])

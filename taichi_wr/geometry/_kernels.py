@@ -673,3 +673,61 @@ def kernel_static_contact(
                         best = contact_out[b, k, c, C_GAP]
                         c1 = c
             side_out[b, k, S_C1] = ti.cast(c1, ti.f64)
+
+
+@ti.kernel
+def kernel_contact_at_pose(
+    # Params:
+    wheel: _NDF,  # (P, 2, n, 6)
+    rail: _NDF,  # (P, 2, nt, 5)
+    grid: _NDF,  # (P, 2, 4)
+    eps_s: ti.f64,
+    single_point: ti.i32,
+    # State in:
+    pose_in: _NDF,  # (B, 4) [y m, wheelset-centre height m, roll rad, yaw rad]
+    rail_in: _NDF,  # (R, 2, 2) per side [lateral m, vertical m] rail displacement, broadcast b % R
+    # State out:
+    side_out: _NDF,  # (B, 2, 4)
+    contact_out: _NDF,  # (B, 2, MAX_CONTACTS, 13)
+):
+    """Contacts at given poses and rail displacements, without the roll iteration.
+
+    The building blocks a time-stepping kernel uses: per wheel the distance function at the pose,
+    its minimum dmin (< 0: the wheel penetrates), and the contacts by eq 10-19 with the elastic
+    approach eps_d = -dmin (every minimum that penetrates; eq 14 with delta_1 = -dmin). Gaps are
+    relative to dmin, so a contact's penetration is -(dmin + gap). A wheel with dmin >= 0 is
+    lifted: no contact.
+    """
+    n_sets = wheel.shape[0]
+    n_rail = rail_in.shape[0]
+    for b in range(pose_in.shape[0]):
+        p = b % n_sets
+        y = pose_in[b, 0]
+        zc = pose_in[b, 1]
+        roll = pose_in[b, 2]
+        yaw = pose_in[b, 3]
+        for k in range(2):
+            rail_dy = rail_in[b % n_rail, k, 0]
+            rail_dz = rail_in[b % n_rail, k, 1]
+            dmin, imin, tmin = side_minimum(wheel, rail, grid, p, k, y, zc, roll, yaw, rail_dy, rail_dz)
+            count = 0
+            overflow = 0
+            if dmin < 0.0:
+                if single_point == 1:
+                    write_contact(wheel, rail, grid, contact_out, b, p, k, 0, imin, tmin, 0.0, y, zc, roll, yaw, rail_dy, rail_dz)
+                    count = 1
+                else:
+                    count, overflow = side_contacts(
+                        wheel, rail, grid, contact_out, b, p, k, y, zc, dmin, zc, roll, yaw, rail_dy, rail_dz, -dmin, eps_s
+                    )
+            side_out[b, k, S_DMIN] = dmin
+            side_out[b, k, S_NCONT] = ti.cast(count, ti.f64)
+            side_out[b, k, S_OVERFLOW] = ti.cast(overflow, ti.f64)
+            c1 = -1
+            best = BIG
+            for c in range(MAX_CONTACTS):
+                if c < count:
+                    if contact_out[b, k, c, C_GAP] < best:
+                        best = contact_out[b, k, c, C_GAP]
+                        c1 = c
+            side_out[b, k, S_C1] = ti.cast(c1, ti.f64)

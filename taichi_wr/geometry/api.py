@@ -54,6 +54,8 @@ class StaticContactResult:
         valid: (B, 2, MAX_CONTACTS) which contact slots hold a contact.
         distance, distance_y: optional (B, 2, n) gap of every wheel point relative to dmin [m]
             (+inf where no rail lies below it) and its track y [m].
+        penetration: only from :func:`solve_at_pose`: (B, 2, MAX_CONTACTS) vertical overlap of
+            each contact at the given pose [m] (= -(dmin + gap) > 0; 0 in empty slots).
     """
 
     model: ContactModel = field(repr=False)
@@ -72,6 +74,7 @@ class StaticContactResult:
     valid: np.ndarray
     distance: np.ndarray | None = None
     distance_y: np.ndarray | None = None
+    penetration: np.ndarray | None = None
 
     @property
     def n_poses(self) -> int:
@@ -292,3 +295,83 @@ def result_from_raw(model, y, yaw, raw) -> StaticContactResult:
 def ok_fraction(result: StaticContactResult) -> float:
     """Fraction of poses whose roll iteration converged."""
     return float(np.mean(result.status == ids.STATUS_OK))
+
+
+def solve_at_pose(
+    model: ContactModel,
+    y,
+    dz,
+    roll,
+    yaw,
+    rail_dy=0.0,
+    rail_dz=0.0,
+    *,
+    eps_s: float = 0.05,
+    single_point: bool = False,
+    backend: str = "taichi",
+) -> StaticContactResult:
+    """Contacts of B wheelsets at given poses on given rail displacements (no roll iteration).
+
+    This is the evaluation a vehicle-dynamics step makes: the wheelset pose comes from its
+    equations of motion and the rails from the track model. Every minimum of the distance
+    function that penetrates is a contact candidate (eq 12 with eps_d = -dmin, eq 14-15 evaluated
+    directly at the pose), merged or kept apart by eq 18-19.
+
+    Args:
+        y: (B,) lateral displacement [m]. dz: (B,) wheelset-centre height above the track plane
+            minus the mean nominal radius [m] (as ``StaticContactResult.dz``). roll, yaw: (B,) [rad].
+        rail_dy, rail_dz: rail displacements [m], scalars, (2,) per side [left, right], or (B, 2).
+        eps_s: eq 19 slope difference. single_point: C1 only.
+
+    Returns:
+        StaticContactResult with status 0, iterations 0, ``dmin`` (< 0: penetrating) and
+        ``penetration`` filled in.
+    """
+    y, yaw = _as_pose_arrays(y, yaw)
+    dz_a = np.broadcast_to(np.asarray(dz, dtype=np.float64), y.shape)
+    roll_a = np.broadcast_to(np.asarray(roll, dtype=np.float64), y.shape)
+    if not (np.all(np.isfinite(dz_a)) and np.all(np.isfinite(roll_a))):
+        raise ConfigError("poses: dz and roll must be finite numbers")
+    if np.any(np.abs(dz_a) > 0.1) or np.any(np.abs(roll_a) > 0.2):
+        raise ConfigError("poses: expected |dz| < 0.1 m and |roll| < 0.2 rad")
+    rails = np.zeros((1, 2, 2))
+    for j, disp in enumerate((rail_dy, rail_dz)):
+        arr = np.asarray(disp, dtype=np.float64)
+        if arr.ndim == 0:
+            arr = np.full((1, 2), float(arr))
+        elif arr.shape == (2,):
+            arr = arr[None, :]
+        elif arr.shape != (len(y), 2):
+            raise ConfigError(f"rail displacements: expected a scalar, (2,) or ({len(y)}, 2), got shape {arr.shape}")
+        if not np.all(np.isfinite(arr)) or np.any(np.abs(arr) > 0.05):
+            raise ConfigError("rail displacements: expected finite values below 50 mm")
+        if arr.shape[0] != rails.shape[0]:
+            rails = np.broadcast_to(rails, (arr.shape[0], 2, 2)).copy()
+        rails[:, :, j] = arr
+    pose = np.ascontiguousarray(np.stack([y, dz_a + model.layout.r0_mean, roll_a, yaw], axis=1))
+    rails = np.ascontiguousarray(rails)
+    nb = len(y)
+    if backend == "taichi":
+        _runtime.ensure_initialized()
+        from taichi_wr.geometry._kernels import kernel_contact_at_pose  # noqa: PLC0415
+
+        side = np.zeros((nb, 2, ids.S_NCOL))
+        contact = np.zeros((nb, 2, ids.MAX_CONTACTS, ids.C_NCOL))
+        kernel_contact_at_pose(
+            np.ascontiguousarray(model.wheel), np.ascontiguousarray(model.rail), np.ascontiguousarray(model.rail_grid),
+            float(eps_s), int(bool(single_point)), pose, rails, side, contact,
+        )
+    elif backend == "numpy":
+        from taichi_wr.geometry.reference import contact_at_pose_numpy  # noqa: PLC0415
+
+        out = contact_at_pose_numpy(model, pose, rails, ContactOptions(eps_s=eps_s, single_point=single_point))
+        side, contact = out["side"], out["contact"]
+    else:
+        raise ConfigError(f"backend: expected 'taichi' or 'numpy', got {backend!r}")
+    pose_out = np.zeros((nb, ids.P_NCOL))
+    pose_out[:, ids.P_ROLL] = roll_a
+    pose_out[:, ids.P_ZC] = pose[:, 1]
+    pose_out[:, ids.P_RESID] = np.abs(side[:, 0, ids.S_DMIN] - side[:, 1, ids.S_DMIN])
+    res = result_from_raw(model, y, yaw, {"pose": pose_out, "side": side, "contact": contact})
+    res.penetration = np.where(res.valid, -(res.dmin[..., None] + res.contact["gap"]), 0.0)
+    return res

@@ -312,7 +312,7 @@ def solve_roll(model, p, y, yaw, options):
             "iter": n_eval, "resid": resid}
 
 
-def contact_properties(side, i, t, y, zc_final, roll, yaw):
+def contact_properties(side, i, t, y, zc_final, roll, yaw, rail_dy=0.0, rail_dz=0.0):
     """All per-contact outputs at fractional wheel-point index i + t (one pose), as a (13,) row."""
     n = side.wheel.shape[0]
     j = min(max(i + (1 if t >= 0 else -1), 0), n - 1)
@@ -320,12 +320,12 @@ def contact_properties(side, i, t, y, zc_final, roll, yaw):
     wp = (1 - w) * side.wheel[i] + w * side.wheel[j]
     px, py, pz, _ = tracing_line(wp[WHEEL_ETA], wp[WHEEL_R], wp[WHEEL_TAND], roll, yaw)
     yt = y + py
-    q = side.sign * yt
+    q = side.sign * (yt - rail_dy)
     zr, dzdq, rcurv, _ = rail_lookup(side.table, side.grid, np.asarray(q))
     row = np.zeros(C_NCOL)
     row[C_WHEEL_U] = wp[WHEEL_U]
     row[C_RAIL_Q] = q
-    row[C_RAIL_Z] = zr
+    row[C_RAIL_Z] = zr + rail_dz
     row[C_X] = px
     row[C_Y] = yt
     row[C_Z] = zc_final + pz
@@ -349,7 +349,7 @@ def _local_min_refine(g, i):
     return 0.0, g[i]
 
 
-def detect_contacts(side, gap, y, zc_final, roll, yaw, options):
+def detect_contacts(side, gap, y, zc_final, roll, yaw, options, rail_dy=0.0, rail_dz=0.0):
     """Multi-point criteria (eq 11-19) on one side's gap array (n,). Returns (rows, overflow)."""
     n = len(gap)
     left_ok = np.ones(n, dtype=bool)
@@ -384,7 +384,7 @@ def detect_contacts(side, gap, y, zc_final, roll, yaw, options):
         last = i
     if current is not None:
         overflow |= _close(clusters, current)
-    rows = [contact_properties(side, c[0], c[1], y, zc_final, roll, yaw) for c in clusters]
+    rows = [contact_properties(side, c[0], c[1], y, zc_final, roll, yaw, rail_dy, rail_dz) for c in clusters]
     for row, c in zip(rows, clusters):
         row[C_GAP] = c[2]
     return rows, overflow
@@ -470,3 +470,46 @@ def solve_static_numpy(model, y, yaw, options, *, return_distance=False, chunk_p
         out["distance"] = dist
         out["distance_y"] = dist_y
     return out
+
+
+def contact_at_pose_numpy(model, pose, rail_disp, options):
+    """Contacts at given poses and rail displacements (no roll iteration); see the kernel
+    ``kernel_contact_at_pose``. pose: (B, 4) [y, zc, roll, yaw]; rail_disp: (R, 2, 2)
+    [lateral, vertical] per side, broadcast b % R. Returns dict(side=(B, 2, 4), contact=(B, 2, 4, 13)).
+    """
+    nb = pose.shape[0]
+    n_sets, n_rail = model.wheel.shape[0], rail_disp.shape[0]
+    side_out = np.zeros((nb, 2, S_NCOL))
+    contact = np.zeros((nb, 2, MAX_CONTACTS, C_NCOL))
+    for b in range(nb):
+        y, zc, roll, yaw = pose[b]
+        for k in range(2):
+            side = _Side(model, b % n_sets, k)
+            rdy, rdz = rail_disp[b % n_rail, k]
+            dz, _ = distance_function(side.wheel, side.table, side.grid, side.sign, [y], [zc], [roll], [yaw], rdy, rdz)
+            dmin, imin, tmin = refined_minimum(dz)
+            dmin, imin, tmin = dmin[0], imin[0], tmin[0]
+            rows, overflow = [], False
+            if dmin < 0.0:
+                if options.single_point:
+                    rows = [contact_properties(side, imin, tmin, y, zc, roll, yaw, rdy, rdz)]
+                    rows[0][C_GAP] = 0.0
+                else:
+                    gap = np.where(dz[0] < BIG, dz[0] - dmin, BIG)
+                    at_pose = _ApproachOptions(approach=-dmin, eps_s=options.eps_s)
+                    rows, overflow = detect_contacts(side, gap, y, zc, roll, yaw, at_pose, rdy, rdz)
+            for c, row in enumerate(rows):
+                contact[b, k, c] = row
+            side_out[b, k, S_DMIN] = dmin
+            side_out[b, k, S_NCONT] = len(rows)
+            side_out[b, k, S_OVERFLOW] = float(overflow)
+            side_out[b, k, S_C1] = int(np.argmin([r[C_GAP] for r in rows])) if rows else -1
+    return {"side": side_out, "contact": contact}
+
+
+class _ApproachOptions:
+    """The two options detect_contacts reads, for the approach of a given pose."""
+
+    def __init__(self, approach, eps_s):
+        self.approach = approach
+        self.eps_s = eps_s
