@@ -429,19 +429,47 @@ def side_contacts(
 
 
 @ti.func
+def dmin_roll_rate(
+    wheel: ti.template(),
+    rail: ti.template(),
+    grid: ti.template(),
+    p: ti.i32,
+    k: ti.i32,
+    y: ti.f64,
+    i: ti.i32,
+    roll: ti.f64,
+    yaw: ti.f64,
+) -> ti.f64:
+    """d(dmin)/d(roll) of one wheel, from its minimum point i (envelope theorem).
+
+    A roll increment rotates the point's offset (py, pz) about x: d py = -pz d theta,
+    d pz = py d theta; with q = sign (y + py) the gap zc + pz - z_rail(q) changes at the rate
+    py + sign z_rail'(q) pz (exact at zero yaw, first order in the yaw otherwise).
+    """
+    axle = axle_direction(roll, yaw)
+    px, py, pz, ok = tracing_point(wheel[p, k, i, WHEEL_ETA], wheel[p, k, i, WHEEL_R], wheel[p, k, i, WHEEL_TAND], axle)
+    sign = side_sign(k)
+    zr, dzdq, curv, inside = rail_height(rail, grid, p, k, sign * (y + py))
+    return py + sign * dzdq * pz
+
+
+@ti.func
 def roll_residual(
     wheel: ti.template(), rail: ti.template(), grid: ti.template(), p: ti.i32, y: ti.f64, zc0: ti.f64, roll: ti.f64, yaw: ti.f64
 ):
-    """dmin_left - dmin_right at a roll angle (eq 6), with each side's (dmin, index, t)."""
+    """dmin_left - dmin_right at a roll angle (eq 6), its roll derivative, and each side's
+    (dmin, index, t)."""
     d = ti.Vector([0.0, 0.0])
     idx = ti.Vector([0, 0])
     frac = ti.Vector([0.0, 0.0])
+    rate = ti.Vector([0.0, 0.0])
     for k in range(2):
         dk, ik, tk = side_minimum(wheel, rail, grid, p, k, y, zc0, roll, yaw, 0.0, 0.0)
         d[k] = dk
         idx[k] = ik
         frac[k] = tk
-    return d[0] - d[1], d, idx, frac
+        rate[k] = dmin_roll_rate(wheel, rail, grid, p, k, y, ik, roll, yaw)
+    return d[0] - d[1], rate[0] - rate[1], d, idx, frac
 
 
 @ti.func
@@ -462,18 +490,22 @@ def solve_roll(
 ):
     """First contact by roll iteration (eq 6): theta with |dmin_l - dmin_r| <= eps_t.
 
-    One residual evaluation per step of a small state machine (one call site keeps compile time
-    down). Phase 0 evaluates theta = 0 (or the prescribed roll); if a wheel has no rail below it
-    there, the pose has no contact. Phase 1 steps from there by the linear estimate
-    -f / roll_slope (roll_slope ~ distance between the contacts), doubling the step until the sign
-    of f changes; a step that takes a wheel off its rail is halved back; |theta| stays within
-    roll_bracket. Phase 2 is Illinois (modified regula falsi) with a bisection whenever the bracket
-    has not halved in three steps. The answer is the feasible evaluation (both wheels over their
-    rails) with the smallest |f|, so its per-side minima are returned without re-evaluation.
+    One residual evaluation (f and its roll derivative f', see :func:`dmin_roll_rate`) per step
+    of a small state machine (one call site keeps compile time down). Phase 0 evaluates theta = 0
+    (or the prescribed roll); a wheel with no rail below it there means no contact. Phase 1 takes
+    Newton steps -f / f' (f' floored at roll_slope / 4, the distance between the contacts being
+    its tread value) until f changes sign; a step that gains less than half of |f| is doubled
+    instead, and a step that takes a wheel off its rail is halved back; |theta| <= roll_bracket.
+    Phase 2 is Illinois (modified regula falsi) in the bracket, with a bisection whenever the
+    bracket has not halved in three steps: f(theta) has kinks where the contact jumps, where
+    Newton would creep toward the kink from one side. The answer is the
+    feasible evaluation (both wheels over their rails) with the smallest |f|, so its per-side
+    minima are returned without re-evaluation.
 
     Returns (theta, status, evaluations, |residual|, dmin (2,), index (2,), t (2,)).
     """
     limit = roll_bracket
+    rate_floor = 0.25 * roll_slope
     phase = 0
     status = STATUS_OK
     done = False
@@ -492,7 +524,7 @@ def solve_roll(
     f_hi = 0.0
     last_side = 0
     width_ref = 0.0
-    k_illinois = 0
+    k_bracket = 0
     bisect = False
     for _step in range(max_eval):
         if not done:
@@ -514,15 +546,15 @@ def solve_roll(
                 bisect = (not safe) or (not (cand > left)) or (not (cand < right)) or (ti.abs(f_lo) >= BIG * 0.5) or (
                     ti.abs(f_hi) >= BIG * 0.5
                 )
-                if k_illinois % 3 == 2:
+                if k_bracket % 3 == 2:
                     if right - left > 0.5 * width_ref:
                         bisect = True
                     width_ref = right - left
-                k_illinois += 1
+                k_bracket += 1
                 th = cand
                 if bisect:
                     th = 0.5 * (lo + hi)
-            fv, dv, iv, tv = roll_residual(wheel, rail, grid, p, y, zc0, th, yaw)
+            fv, rv, dv, iv, tv = roll_residual(wheel, rail, grid, p, y, zc0, th, yaw)
             n_eval += 1
             feasible = dv[0] < BIG and dv[1] < BIG
             if feasible and ti.abs(fv) < resid:
@@ -531,6 +563,7 @@ def solve_roll(
                 d_best = dv
                 i_best = iv
                 t_best = tv
+            newton = -fv / ti.max(rv, rate_floor)
             if phase == 0:
                 if not feasible:
                     status = STATUS_NO_CONTACT
@@ -540,7 +573,7 @@ def solve_roll(
                 else:
                     a = th
                     fa = fv
-                    step_len = ti.min(ti.max(-fv / roll_slope, -limit), limit)
+                    step_len = ti.min(ti.max(newton, -limit), limit)
                     phase = 1
             elif feasible and ti.abs(fv) <= eps_t:
                 done = True
@@ -551,6 +584,7 @@ def solve_roll(
                         status = STATUS_NO_BRACKET
                         done = True
                 elif (fv > 0.0 and fa < 0.0) or (fv < 0.0 and fa > 0.0):
+                    # f(lo) < 0 < f(hi); the bracket's orientation in theta does not matter.
                     if fv > 0.0:
                         lo, f_lo, hi, f_hi = a, fa, th, fv
                     else:
@@ -561,12 +595,16 @@ def solve_roll(
                     status = STATUS_NO_BRACKET
                     done = True
                 else:
+                    if ti.abs(fv) > 0.5 * ti.abs(fa):
+                        step_len *= 2.0  # little progress: widen instead of trusting f'
+                    else:
+                        step_len = newton
                     a = th
                     fa = fv
-                    step_len *= 2.0
             else:
-                # An infeasible point counts with the sign of its BIG residual (the side off its
-                # rail is "far above" it), so the bracket moves away from it.
+                # Illinois: halve the retained end's value when the same end is kept twice. An
+                # infeasible point counts with the sign of its BIG residual (the side off its rail
+                # is "far above" it), so the bracket moves away from it.
                 if fv > 0.0:
                     if last_side == 1 and not bisect:
                         f_lo *= 0.5

@@ -176,10 +176,15 @@ class _Side:
 
 
 def _dmins(sides, y, zc, roll, yaw):
+    """Per side: (dmin (B,), d dmin / d roll (B,)) at the poses (see the kernel's dmin_roll_rate)."""
     out = []
     for side in sides:
         dz, _ = distance_function(side.wheel, side.table, side.grid, side.sign, y, zc, roll, yaw)
-        out.append(refined_minimum(dz)[0])
+        dmin, i, _ = refined_minimum(dz)
+        w = side.wheel[i]
+        _, py, pz, _ = tracing_line(w[:, WHEEL_ETA], w[:, WHEEL_R], w[:, WHEEL_TAND], roll, yaw)
+        _, dzdq, _, _ = rail_lookup(side.table, side.grid, side.sign * (np.asarray(y, dtype=np.float64) + py))
+        out.append((dmin, py + side.sign * dzdq * pz))
     return out
 
 
@@ -187,15 +192,17 @@ def solve_roll(model, p, y, yaw, options):
     """Roll iteration (eq 6-7) for poses sharing profile set p. Returns dict of (B,) arrays.
 
     The same state machine as the kernel's ``solve_roll``, vectorised over poses: each step every
-    unfinished pose evaluates the residual at its own next roll (phase 0: theta = 0 or the
-    prescribed roll; phase 1: steps of -f / roll_slope, doubled until the sign changes, halved back
-    when a wheel leaves its rail; phase 2: Illinois with a bisection whenever the bracket has not
-    halved in three steps). The answer is the feasible evaluation with the smallest |f|.
+    unfinished pose evaluates f and f' at its own next roll (phase 0: theta = 0 or the prescribed
+    roll; phase 1: Newton steps, doubled when they gain less than half of |f|, halved back when
+    a wheel leaves its rail, until f changes sign; phase 2:
+    Illinois in the bracket with a bisection whenever it has not halved in three steps). The
+    answer is the feasible evaluation with the smallest |f|.
     """
     sides = [_Side(model, p, 0), _Side(model, p, 1)]
     nb = len(y)
     zc0 = np.full(nb, model.layout.r0_mean)
     slope = 2.0 * model.layout.tape_line_y
+    rate_floor = 0.25 * slope
     limit = options.roll_bracket
     prescribed = options.roll is not None
     phase = np.zeros(nb, dtype=np.int64)
@@ -214,7 +221,7 @@ def solve_roll(model, p, y, yaw, options):
     f_hi = np.zeros(nb)
     last_side = np.zeros(nb, dtype=np.int64)
     width_ref = np.zeros(nb)
-    k_ill = np.zeros(nb, dtype=np.int64)
+    k_br = np.zeros(nb, dtype=np.int64)
     for _ in range(options.max_iter):
         act = ~done
         if not act.any():
@@ -232,17 +239,19 @@ def solve_roll(model, p, y, yaw, options):
             safe = np.abs(denom) > 0
             cand = np.where(safe, (lo * f_hi - hi * f_lo) / np.where(safe, denom, 1.0), 0.5 * (lo + hi))
             bis = ~safe | ~(cand > left) | ~(cand < right) | (np.abs(f_lo) >= BIG * 0.5) | (np.abs(f_hi) >= BIG * 0.5)
-            check = m2 & (k_ill % 3 == 2)
+            check = m2 & (k_br % 3 == 2)
             bis |= check & ((right - left) > 0.5 * width_ref)
             width_ref = np.where(check, right - left, width_ref)
-            k_ill = np.where(m2, k_ill + 1, k_ill)
+            k_br = np.where(m2, k_br + 1, k_br)
             bisect = m2 & bis
             th = np.where(m2, np.where(bis, 0.5 * (lo + hi), cand), th)
         # Evaluate only the poses still iterating.
         idx = np.flatnonzero(act)
-        dl, dr = _dmins(sides, y[idx], zc0[idx], th[idx], yaw[idx])
+        (dl, rl), (dr, rr) = _dmins(sides, y[idx], zc0[idx], th[idx], yaw[idx])
         fv = np.zeros(nb)
         fv[idx] = dl - dr
+        rv = np.zeros(nb)
+        rv[idx] = rl - rr
         feasible = np.zeros(nb, dtype=bool)
         feasible[idx] = (dl < BIG) & (dr < BIG)
         n_eval[idx] += 1
@@ -254,6 +263,8 @@ def solve_roll(model, p, y, yaw, options):
         d_new[0][idx], d_new[1][idx] = dl, dr
         d_best = [np.where(better, d_new[k], d_best[k]) for k in range(2)]
         small = np.abs(fv) <= options.eps_t
+        with np.errstate(over="ignore", invalid="ignore"):
+            newton = -fv / np.maximum(rv, rate_floor)
         # Phase 0.
         m0 = act & (phase == 0)
         no_contact = m0 & ~feasible
@@ -263,7 +274,7 @@ def solve_roll(model, p, y, yaw, options):
         done |= no_contact | fin0
         a = np.where(start, th, a)
         fa = np.where(start, fv, fa)
-        step_len = np.where(start, np.clip(-fv / slope, -limit, limit), step_len)
+        step_len = np.where(start, np.clip(newton, -limit, limit), step_len)
         # Later phases: converged at a feasible point.
         later = act & (phase > 0)
         conv = later & feasible & small
@@ -289,10 +300,11 @@ def solve_roll(model, p, y, yaw, options):
         status[stuck] = STATUS_NO_BRACKET
         done |= stuck
         grow = on & ~change & ~stuck
+        widen = grow & (np.abs(fv) > 0.5 * np.abs(fa))
+        step_len = np.where(widen, 2.0 * step_len, np.where(grow, newton, step_len))
         a = np.where(grow, th, a)
         fa = np.where(grow, fv, fa)
-        step_len = np.where(grow, 2.0 * step_len, step_len)
-        # Phase 2 (an infeasible point counts with the sign of its BIG residual).
+        # Phase 2: Illinois (an infeasible point counts with the sign of its BIG residual).
         m2 = go & (phase == 2)
         go_hi = m2 & (fv > 0)
         go_lo = m2 & ~(fv > 0)
