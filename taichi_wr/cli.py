@@ -34,6 +34,8 @@ def _add_profile_options(p: argparse.ArgumentParser) -> None:
                    help="plain rail files: side of the lateral axis the gauge face is on (default negative)")
     g.add_argument("--wheel-bounds", metavar="YMIN:YMAX", help="keep wheel points in this lateral range [mm, file coordinate]")
     g.add_argument("--rail-bounds", metavar="YMIN:YMAX", help="keep rail points in this lateral range [mm, file coordinate]")
+    g.add_argument("--trim", action="store_true",
+                   help="cut folds of measured profiles (undercut gauge faces, flange backs) automatically, with a warning")
     t = p.add_argument_group("track and wheelset layout")
     t.add_argument("--gauge", type=float, help="track gauge [mm] (default 1435)")
     t.add_argument("--gauge-depth", type=float, help="gauge measuring depth below the rail top [mm] (default 14)")
@@ -93,6 +95,8 @@ def _scene_data(args) -> tuple[dict, str]:
         wopt["bounds"] = _bounds(args.wheel_bounds, "--wheel-bounds")
     if args.rail_bounds:
         ropt["bounds"] = _bounds(args.rail_bounds, "--rail-bounds")
+    if args.trim:
+        wopt["trim"] = ropt["trim"] = True
     track = data.setdefault("track", {})
     for opt, key in (("gauge", "gauge_mm"), ("gauge_depth", "gauge_depth_mm"), ("flange_back", "flange_back_mm"),
                      ("tape_offset", "tape_offset_mm"), ("r0", "r0_mm"), ("rail_cant", "rail_cant")):
@@ -276,7 +280,24 @@ def _glue_signed_values(argv):
     return out
 
 
+def _show_warning(message, category, filename, lineno, file=None, line=None):
+    """Warnings (e.g. a profile trimmed or duplicate points dropped) as one line each."""
+    print(f"taichi-wr: warning: {message}", file=sys.stderr)
+
+
 def main(argv=None) -> int:
+    import warnings  # noqa: PLC0415
+
+    from taichi_wr.profiles import ProfileWarning  # noqa: PLC0415
+
+    with warnings.catch_warnings():
+        # A user is told what was done to the input (trimmed, duplicates dropped), one line each.
+        warnings.simplefilter("always", ProfileWarning)
+        warnings.showwarning = _show_warning
+        return _main(argv)
+
+
+def _main(argv) -> int:
     parser = build_parser()
     try:
         args = parser.parse_args(_glue_signed_values(list(sys.argv[1:] if argv is None else argv)))

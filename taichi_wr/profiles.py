@@ -219,6 +219,7 @@ def _finalise(
     direction_hint: str,
     name: str | None,
     suggested_smoothing: float = 0.0,
+    trim: bool = False,
 ) -> Profile:
     """Validate points in CONTACT's convention and build the canonical :class:`Profile`.
 
@@ -230,6 +231,9 @@ def _finalise(
         bounds: ``(ymin_mm, ymax_mm)`` in the file's lateral coordinate, or None.
         units_hint: how the units were given (used in the span message).
         direction_hint: which option sets the lateral direction (used in the plausibility message).
+        trim: keep only the longest run of points with a strictly monotone lateral coordinate
+            that contains the highest point (a wheel's flange tip, a rail's top), cutting folds
+            such as undercut gauge faces, measured flange backs or vertical flanks (warned).
 
     Order: bounds, point count, span (units), consecutive exact duplicates (dropped, warned),
     direction (a decreasing file is reversed), vertical segments and back-tracking (rejected,
@@ -266,6 +270,8 @@ def _finalise(
         )
         y_mm, z_mm, lines = y_mm[keep], z_mm[keep], lines[keep]
 
+    if trim:
+        y_mm, z_mm, lines = _trim_folds(path, kind, y_mm, z_mm, lines)
     if y_mm[-1] < y_mm[0]:
         y_mm, z_mm, lines = y_mm[::-1], z_mm[::-1], lines[::-1]
     dy = np.diff(y_mm)
@@ -328,6 +334,27 @@ def _finalise(
         name=name if name is not None else Path(str(path)).stem,
         suggested_smoothing=float(suggested_smoothing),
     )
+
+
+def _trim_folds(path, kind, y_mm, z_mm, lines):
+    """The longest strictly monotone run of points containing the highest point (see _finalise)."""
+    h = z_mm if kind == "wheel" else -z_mm
+    top = int(np.argmax(h))
+    dy = np.diff(y_mm)
+    direction = 1.0 if np.count_nonzero(dy > 0) >= np.count_nonzero(dy < 0) else -1.0
+    bad = np.flatnonzero(direction * dy <= 0.0)  # step i -> i + 1 folds back (or is vertical)
+    lo = int(bad[bad < top].max()) + 1 if np.any(bad < top) else 0
+    hi = int(bad[bad >= top].min()) if np.any(bad >= top) else y_mm.size - 1
+    if lo > 0 or hi < y_mm.size - 1:
+        warnings.warn(
+            f"{path}: trim: kept the monotone part from line {_line_of(lines, lo)} to line "
+            f"{_line_of(lines, hi)} ({hi - lo + 1} of {y_mm.size} points) around the highest point",
+            ProfileWarning,
+            stacklevel=4,
+        )
+    if hi - lo + 1 < MIN_POINTS:
+        raise ProfileError(path, f"trim: only {hi - lo + 1} monotone points around the highest point; at least {MIN_POINTS} are needed")
+    return y_mm[lo : hi + 1], z_mm[lo : hi + 1], lines[lo : hi + 1]
 
 
 #: Smallest plausible radius of a rail's crown [m] (a wheel flange tip is about 12 mm).
@@ -405,7 +432,7 @@ _SIMPACK_NUMERIC = {
 }
 
 
-def read_simpack(path, *, kind: str | None = None, bounds=None, name: str | None = None) -> Profile:
+def read_simpack(path, *, kind: str | None = None, bounds=None, name: str | None = None, trim: bool = False) -> Profile:
     """Read a SIMPACK profile (``.prw`` wheel, ``.prr`` rail) into the canonical form.
 
     Format: ``header.begin .. header.end`` (``type`` 0 = rail, 1 = wheel), ``spline.begin ..
@@ -561,6 +588,7 @@ def read_simpack(path, *, kind: str | None = None, bounds=None, name: str | None
         direction_hint="the file's mirror.y option",
         name=name,
         suggested_smoothing=opts["approx.smooth"],
+        trim=trim,
     )
 
 
@@ -586,6 +614,7 @@ def read_miniprof(
     mirror_z: bool | None = None,
     bounds=None,
     name: str | None = None,
+    trim: bool = False,
 ) -> Profile:
     """Read a MiniProf profile (``.ban`` rail, ``.whl`` wheel) into the canonical form.
 
@@ -690,6 +719,7 @@ def read_miniprof(
         units_hint="mm",
         direction_hint="the mirror_y option",
         name=name,
+        trim=trim,
     )
 
 
@@ -709,6 +739,7 @@ def read_xy(
     skip_header: int = 0,
     bounds=None,
     name: str | None = None,
+    trim: bool = False,
 ) -> Profile:
     """Read a plain 2-column ``y z`` text/CSV profile with explicitly stated conventions.
 
@@ -729,6 +760,8 @@ def read_xy(
         skip_header: number of leading lines to skip.
         bounds: ``(ymin_mm, ymax_mm)`` in the file's lateral coordinate converted to mm, or None.
         name: short name (default: the file stem).
+        trim: cut folds (undercut or vertical flanks) automatically, keeping the monotone part
+            around the highest point, with a :class:`ProfileWarning` (all readers take it).
 
     Raises:
         ProfileError: bad options, missing file, bad lines, and all checks of the canonical form.
@@ -774,6 +807,7 @@ def read_xy(
         units_hint=units,
         direction_hint="the flange_side option",
         name=name,
+        trim=trim,
     )
 
 

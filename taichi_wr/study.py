@@ -133,6 +133,7 @@ _READER_OPTIONS = {
     "mirror_y": ("miniprof", bool),
     "mirror_z": ("miniprof", bool),
     "bounds": ("all", list),
+    "trim": ("all", bool),
 }
 _FORMAT_BY_SUFFIX = {".prw": "simpack", ".prr": "simpack", ".ban": "miniprof", ".whl": "miniprof"}
 

@@ -186,3 +186,14 @@ def test_poses_without_solution_have_empty_fields(tmp_path, capsys):
     assert len(far) == 2 and all(r["n_contacts"] == "0" and r["roll_rad"] == "" and r["dz_mm"] == "" for r in far)
     assert "warning: 1 poses not solved" in out
     assert all(r["roll_rad"] != "" for r in rows if r["pose"] == "0")
+
+
+def test_trim_option_reads_the_measured_worn_pair(tmp_path, capsys):
+    code, out, err = _run(["geometry", "--wheel", PROFILES / "worn_high_mileage.prw", "--rail", PROFILES / "site_b_hr.prr",
+                           "--trim", "--rail-cant", "file", "--tape-offset", "0", "--y", "-2:2:2", "--n-points", "600",
+                           "--quiet"], capsys)
+    assert code == 0, err
+    assert "taichi-wr: warning:" in err and "trim: kept the monotone part" in err
+    code, out, err = _run(["geometry", "--wheel", PROFILES / "worn_high_mileage.prw", "--rail", PROFILES / "site_b_hr.prr",
+                           "--rail-cant", "file", "--y", "0"], capsys)
+    assert code == 2 and "not monotone" in err and "bounds" in err

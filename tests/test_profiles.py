@@ -661,3 +661,20 @@ def test_readme_sha256_match_files(readme):
     assert len(entries) >= 7
     for digest, name in entries:
         assert hashlib.sha256((readme.parent / name).read_bytes()).hexdigest() == digest, name
+
+
+def test_trim_cuts_folds_around_the_highest_point():
+    """Measured rails fold back at undercut flanks; trim=True keeps the monotone part around the
+    top, says so with a warning, and leaves nothing that bounds would have to cut."""
+    from taichi_wr.errors import ProfileError
+    from taichi_wr.profiles import ProfileWarning, read_profile
+
+    with pytest.raises(ProfileError, match="not monotone"):
+        read_profile(DATA / "site_b_hr.prr")
+    with pytest.warns(ProfileWarning, match=r"trim: kept the monotone part from line 21 to line 482"):
+        rail = read_profile(DATA / "site_b_hr.prr", trim=True)
+    assert rail.u.size == 462
+    assert rail.u[0] == pytest.approx(-0.036898592) and rail.u[-1] == pytest.approx(0.036767956)
+    with pytest.warns(ProfileWarning, match="trim"):
+        head = read_profile(DATA / "uic60_true.prr", trim=True)  # vertical flanks cut
+    assert head.u.size == 601 and abs(head.u[0] + 0.040435889) < 1e-9
