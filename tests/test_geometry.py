@@ -557,3 +557,54 @@ def test_contact_at_pose_moves_with_the_rails():
     apart = solve_at_pose(model, y, dz, static.roll, yaw, rail_dy=[1e-3, 0.0])
     np.testing.assert_allclose(apart.dmin[:, 1], base.dmin[:, 1], rtol=0, atol=1e-15)
     assert np.all(apart.dmin[:, 0] != base.dmin[:, 0])
+
+
+def test_contact_at_pose_rail_displacements_per_pose_and_shared():
+    model = manchester_model(600)
+    y, yaw = random_poses(6, seed=31)
+    static = solve_static(model, y, yaw)
+    per_pose = np.tile([[2e-4, -3e-4]], (6, 1))
+    a = solve_at_pose(model, y, static.dz - 5e-5, static.roll, yaw, rail_dy=per_pose, rail_dz=1e-4)
+    b = solve_at_pose(model, y, static.dz - 5e-5, static.roll, yaw, rail_dy=[2e-4, -3e-4], rail_dz=[1e-4, 1e-4])
+    _compare(a, b, "broadcast")
+    with pytest.raises(ConfigError, match="rail displacements"):
+        solve_at_pose(model, y, static.dz, static.roll, yaw, rail_dy=np.zeros((3, 2)))
+
+
+def test_position_on_a_canted_rail_moves_with_the_rail():
+    """On a rail canted by the layout (1/40), moving wheelset and rail together leaves the contact's
+    position on the rail profile (file coordinate) unchanged: rail_q and rail_z are in the rail's
+    own frame."""
+    from taichi_wr.profiles import ProfileWarning, read_profile
+
+    w = profile("MBench_S1002_v3.prw")
+    with pytest.warns(ProfileWarning, match="trim"):
+        rail = read_profile(DATA / "uic60_true.prr", trim=True)
+    model = build_contact_model(w, w, rail, rail, TrackLayout(rail_cant=1 / 40), n_points=1200)
+    y, yaw = random_poses(8, seed=32, y_max=0.006)
+    static = solve_static(model, y, yaw)
+    base = solve_at_pose(model, y, static.dz - 5e-5, static.roll, yaw)
+    moved = solve_at_pose(model, y + 1e-3, static.dz - 5e-5 + 1e-2, static.roll, yaw, rail_dy=1e-3, rail_dz=1e-2)
+    np.testing.assert_allclose(moved.rail_lateral_mm(), base.rail_lateral_mm(), rtol=0, atol=1e-8)
+    np.testing.assert_allclose(moved.contact["rail_z"], base.contact["rail_z"], rtol=0, atol=1e-12)
+
+
+def test_far_off_poses_stop_quickly_and_profile_ends_are_no_contact():
+    model = manchester_model(600)
+    y = np.linspace(-0.1, 0.1, 201)
+    res = solve_static(model, y, 0.0)
+    res_np = solve_static(model, y, 0.0, backend="numpy")
+    _compare(res, res_np, "sweep")
+    assert res.iterations.max() <= 40, res.iterations.max()
+    ok = res.status == STATUS_OK
+    # Solved poses never have C1 at a cut-off end of the wheel profile.
+    c1_index = np.take_along_axis(res.contact["point_index"], res.c1[..., None].clip(0), axis=2)[..., 0]
+    assert np.all((c1_index[ok] > 0.5) & (c1_index[ok] < model.n_points - 1.5))
+    assert ok[np.abs(y) <= 0.012].all() and not ok[np.abs(y) >= 0.06].any()
+
+
+def test_prescribed_roll_is_reported_even_without_contact():
+    model = manchester_model(600)
+    res = solve_static(model, np.array([0.095, 0.0]), 0.0, ContactOptions(roll=0.003))
+    np.testing.assert_array_equal(res.roll, [0.003, 0.003])
+    assert res.status[0] == 3 and res.status[1] == STATUS_OK

@@ -101,8 +101,9 @@ class ContactOptions:
             distance function counts as a contact (static: the C1 penetration of eq 16).
         eps_s: wheel-slope difference that keeps two coplanar contacts apart (eq 19).
         single_point: report C1 only (the paper's single-point method).
-        roll_bracket: largest first step of the roll search from theta = 0 [rad]; the search for a
-            sign change goes out to 4 x roll_bracket (0.2 rad) before reporting "no bracket".
+        roll_bracket: the roll search stays within |theta| <= roll_bracket [rad] (0.05, about
+            twice the roll of a wheelset hard on its flange); no sign change of
+            dmin_l - dmin_r inside it is reported as "no bracket".
         max_iter: limit on residual evaluations of the roll iteration (bracketing included).
         roll: None (default) to find the roll by the iteration of eq 6; a number [rad] prescribes
             it (no iteration; the wheelset is lowered by the mean of the two dmin, so the residual

@@ -204,19 +204,31 @@ def side_minimum(
     n = wheel.shape[2]
     z_top = grid[p, k, GRID_ZMAX] + rail_dz
     q_lo = grid[p, k, GRID_Q0]
-    q_hi = q_lo + grid[p, k, GRID_DQ] * (grid[p, k, GRID_N] - 1.0)
+    inv_dq = 1.0 / grid[p, k, GRID_DQ]
+    s_hi = grid[p, k, GRID_N] - 1.0
     sign = side_sign(k)
     best = BIG
     best_i = 0
     for i in range(n):
         px, py, pz, ok = tracing_point(wheel[p, k, i, WHEEL_ETA], wheel[p, k, i, WHEEL_R], wheel[p, k, i, WHEEL_TAND], axle)
         q = sign * (y + py - rail_dy)
-        if ok and q >= q_lo and q <= q_hi and zc + pz - z_top < best:
+        s = (q - q_lo) * inv_dq  # the same table coordinate as rail_cell computes
+        if ok and s >= 0.0 and s <= s_hi and zc + pz - z_top < best:
             zr, inside = rail_z(rail, grid, p, k, q)
             g = zc + pz - (zr + rail_dz)
             if inside and g < best:
                 best = g
                 best_i = i
+    if best < BIG:
+        # A minimum at an end of the wheel profile or over the last cell of the rail table lies
+        # where the profiles were cut off: the real contact is outside them, so there is none.
+        px, py, pz, ok = tracing_point(
+            wheel[p, k, best_i, WHEEL_ETA], wheel[p, k, best_i, WHEEL_R], wheel[p, k, best_i, WHEEL_TAND], axle
+        )
+        s = (sign * (y + py - rail_dy) - q_lo) * inv_dq
+        if best_i == 0 or best_i == n - 1 or s < 1.0 or s > s_hi - 1.0:
+            best = BIG
+            best_i = 0
     dmin = best
     t = 0.0
     if best < BIG and best_i > 0 and best_i < n - 1:
@@ -266,7 +278,7 @@ def write_contact(
     zr, dzdq, rcurv, inside = rail_height(rail, grid, p, k, q)
     contact_out[b, k, slot, C_WHEEL_U] = (1 - w) * wheel[p, k, i, WHEEL_U] + w * wheel[p, k, j, WHEEL_U]
     contact_out[b, k, slot, C_RAIL_Q] = q
-    contact_out[b, k, slot, C_RAIL_Z] = zr + rail_dz
+    contact_out[b, k, slot, C_RAIL_Z] = zr  # in the (displaced) rail's own frame, like C_RAIL_Q
     contact_out[b, k, slot, C_X] = px
     contact_out[b, k, slot, C_Y] = yt
     contact_out[b, k, slot, C_Z] = zc_final + pz
@@ -526,6 +538,10 @@ def solve_roll(
     width_ref = 0.0
     k_bracket = 0
     bisect = False
+    have_bad = 0
+    th_bad = 0.0
+    if prescribed_roll == 1:
+        theta = roll_value
     for _step in range(max_eval):
         if not done:
             th = 0.0
@@ -579,8 +595,12 @@ def solve_roll(
                 done = True
             elif phase == 1:
                 if not feasible:
-                    step_len *= 0.5  # stepped off the rail: go back toward the last feasible roll
-                    if ti.abs(step_len) < 1e-12:
+                    # Stepped off the rail: remember where, and go back halfway from the last
+                    # feasible roll; a root beyond that edge (within 1e-6 rad) is not reachable.
+                    have_bad = 1
+                    th_bad = th
+                    step_len = 0.5 * (th_bad - a)
+                    if ti.abs(th_bad - a) < 1e-6:
                         status = STATUS_NO_BRACKET
                         done = True
                 elif (fv > 0.0 and fa < 0.0) or (fv < 0.0 and fa > 0.0):
@@ -595,16 +615,21 @@ def solve_roll(
                     status = STATUS_NO_BRACKET
                     done = True
                 else:
+                    proposed = newton
                     if ti.abs(fv) > 0.5 * ti.abs(fa):
-                        step_len *= 2.0  # little progress: widen instead of trusting f'
-                    else:
-                        step_len = newton
+                        proposed = 2.0 * step_len  # little progress: widen instead of trusting f'
                     a = th
                     fa = fv
+                    if have_bad == 1:
+                        room = th_bad - a  # never step onto or past the known off-rail roll
+                        if proposed * room > 0.0 and ti.abs(proposed) >= ti.abs(room):
+                            proposed = 0.5 * room
+                    step_len = proposed
             else:
                 # Illinois: halve the retained end's value when the same end is kept twice. An
                 # infeasible point counts with the sign of its BIG residual (the side off its rail
-                # is "far above" it), so the bracket moves away from it.
+                # is "far above" it), so the bracket moves away from it; with both wheels off
+                # (f = 0) it replaces lo with f_lo = 0, and the next step is a bisection.
                 if fv > 0.0:
                     if last_side == 1 and not bisect:
                         f_lo *= 0.5

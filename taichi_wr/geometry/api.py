@@ -46,10 +46,11 @@ class StaticContactResult:
         residual: (B,) final |dmin_left - dmin_right| [m].
         n_contacts: (B, 2) contacts per wheel. overflow: (B, 2) more than MAX_CONTACTS were found.
         c1: (B, 2) slot of the first (deepest) contact. dmin: (B, 2) minimum distance at the
-            nominal centre height [m].
+            nominal centre height [m] (+inf where a wheel has no rail below it).
         contact: dict of (B, 2, MAX_CONTACTS) arrays (see ``_CONTACT_FIELDS``): wheel_u [m]
             (canonical wheel coordinate), rail_q [m] (outward distance from the track centre),
-            rail_z, x, y, z [m] (track frame), rolling_radius [m], contact_angle [rad], gap [m],
+            rail_z [m] (height of the contact on the rail, in the displaced rail's own frame,
+            like rail_q), x, y, z [m] (track frame), rolling_radius [m], contact_angle [rad], gap [m],
             wheel_curvature, rail_curvature [1/m], wheel_slope [-], point_index.
         valid: (B, 2, MAX_CONTACTS) which contact slots hold a contact.
         distance, distance_y: optional (B, 2, n) gap of every wheel point relative to dmin [m]
@@ -284,7 +285,7 @@ def result_from_raw(model, y, yaw, raw) -> StaticContactResult:
         n_contacts=n_contacts,
         overflow=side[:, :, ids.S_OVERFLOW] > 0.5,
         c1=side[:, :, ids.S_C1].astype(np.int64),
-        dmin=side[:, :, ids.S_DMIN],
+        dmin=np.where(side[:, :, ids.S_DMIN] >= 0.5 * ids.BIG, np.inf, side[:, :, ids.S_DMIN]),
         contact=fields,
         valid=valid,
         distance=distance,
@@ -328,6 +329,8 @@ def solve_at_pose(
         ``penetration`` filled in.
     """
     y, yaw = _as_pose_arrays(y, yaw)
+    if model.wheel.shape[0] not in (1, len(y)):
+        raise ConfigError(f"model: {model.wheel.shape[0]} profile sets cannot be broadcast over {len(y)} poses")
     dz_a = np.broadcast_to(np.asarray(dz, dtype=np.float64), y.shape)
     roll_a = np.broadcast_to(np.asarray(roll, dtype=np.float64), y.shape)
     if not (np.all(np.isfinite(dz_a)) and np.all(np.isfinite(roll_a))):
@@ -345,9 +348,9 @@ def solve_at_pose(
             raise ConfigError(f"rail displacements: expected a scalar, (2,) or ({len(y)}, 2), got shape {arr.shape}")
         if not np.all(np.isfinite(arr)) or np.any(np.abs(arr) > 0.05):
             raise ConfigError("rail displacements: expected finite values below 50 mm")
-        if arr.shape[0] != rails.shape[0]:
+        if arr.shape[0] > rails.shape[0]:
             rails = np.broadcast_to(rails, (arr.shape[0], 2, 2)).copy()
-        rails[:, :, j] = arr
+        rails[:, :, j] = arr  # (1, 2) broadcasts over the poses
     pose = np.ascontiguousarray(np.stack([y, dz_a + model.layout.r0_mean, roll_a, yaw], axis=1))
     rails = np.ascontiguousarray(rails)
     nb = len(y)
@@ -374,4 +377,5 @@ def solve_at_pose(
     pose_out[:, ids.P_RESID] = np.abs(side[:, 0, ids.S_DMIN] - side[:, 1, ids.S_DMIN])
     res = result_from_raw(model, y, yaw, {"pose": pose_out, "side": side, "contact": contact})
     res.penetration = np.where(res.valid, -(res.dmin[..., None] + res.contact["gap"]), 0.0)
+    res.residual = np.abs(res.dmin[:, 0] - res.dmin[:, 1])  # inf where a wheel has no rail below
     return res

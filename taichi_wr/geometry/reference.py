@@ -175,12 +175,30 @@ class _Side:
         self.sign = SIDE_SIGNS[k]
 
 
+def side_minimum(side, dz, y, roll, yaw, rail_dy=0.0):
+    """The kernel's side_minimum from a distance function dz (B, n): (dmin, index, t).
+
+    A minimum at an end of the wheel profile or over the last cell of the rail table lies where the
+    profiles were cut off, so it counts as no contact (dmin = BIG).
+    """
+    dmin, i, t = refined_minimum(dz)
+    w = side.wheel[i]
+    _, py, _, _ = tracing_line(w[:, WHEEL_ETA], w[:, WHEEL_R], w[:, WHEEL_TAND], roll, yaw)
+    q0, dq, nv = side.grid[GRID_Q0], side.grid[GRID_DQ], side.grid[GRID_N]
+    s = (side.sign * (np.asarray(y, dtype=np.float64) + py - rail_dy) - q0) * (1.0 / dq)
+    edge = (dmin < BIG) & ((i == 0) | (i == dz.shape[1] - 1) | (s < 1.0) | (s > nv - 1.0 - 1.0))
+    dmin = np.where(edge, BIG, dmin)
+    i = np.where(edge, 0, i)
+    t = np.where(edge, 0.0, t)
+    return dmin, i, t
+
+
 def _dmins(sides, y, zc, roll, yaw):
     """Per side: (dmin (B,), d dmin / d roll (B,)) at the poses (see the kernel's dmin_roll_rate)."""
     out = []
     for side in sides:
         dz, _ = distance_function(side.wheel, side.table, side.grid, side.sign, y, zc, roll, yaw)
-        dmin, i, _ = refined_minimum(dz)
+        dmin, i, _ = side_minimum(side, dz, y, roll, yaw)
         w = side.wheel[i]
         _, py, pz, _ = tracing_line(w[:, WHEEL_ETA], w[:, WHEEL_R], w[:, WHEEL_TAND], roll, yaw)
         _, dzdq, _, _ = rail_lookup(side.table, side.grid, side.sign * (np.asarray(y, dtype=np.float64) + py))
@@ -222,6 +240,10 @@ def solve_roll(model, p, y, yaw, options):
     last_side = np.zeros(nb, dtype=np.int64)
     width_ref = np.zeros(nb)
     k_br = np.zeros(nb, dtype=np.int64)
+    have_bad = np.zeros(nb, dtype=bool)
+    th_bad = np.zeros(nb)
+    if prescribed:
+        theta[:] = float(options.roll)
     for _ in range(options.max_iter):
         act = ~done
         if not act.any():
@@ -283,8 +305,10 @@ def solve_roll(model, p, y, yaw, options):
         # Phase 1.
         m1 = go & (phase == 1)
         off = m1 & ~feasible
-        step_len = np.where(off, 0.5 * step_len, step_len)
-        lost = off & (np.abs(step_len) < 1e-12)
+        have_bad |= off
+        th_bad = np.where(off, th, th_bad)
+        step_len = np.where(off, 0.5 * (th_bad - a), step_len)
+        lost = off & (np.abs(th_bad - a) < 1e-6)
         status[lost] = STATUS_NO_BRACKET
         done |= lost
         on = m1 & feasible
@@ -301,9 +325,13 @@ def solve_roll(model, p, y, yaw, options):
         done |= stuck
         grow = on & ~change & ~stuck
         widen = grow & (np.abs(fv) > 0.5 * np.abs(fa))
-        step_len = np.where(widen, 2.0 * step_len, np.where(grow, newton, step_len))
+        proposed = np.where(widen, 2.0 * step_len, newton)
         a = np.where(grow, th, a)
         fa = np.where(grow, fv, fa)
+        room = th_bad - a
+        cap = grow & have_bad & (proposed * room > 0) & (np.abs(proposed) >= np.abs(room))
+        proposed = np.where(cap, 0.5 * room, proposed)
+        step_len = np.where(grow, proposed, step_len)
         # Phase 2: Illinois (an infeasible point counts with the sign of its BIG residual).
         m2 = go & (phase == 2)
         go_hi = m2 & (fv > 0)
@@ -337,7 +365,7 @@ def contact_properties(side, i, t, y, zc_final, roll, yaw, rail_dy=0.0, rail_dz=
     row = np.zeros(C_NCOL)
     row[C_WHEEL_U] = wp[WHEEL_U]
     row[C_RAIL_Q] = q
-    row[C_RAIL_Z] = zr + rail_dz
+    row[C_RAIL_Z] = zr  # in the (displaced) rail's own frame, like C_RAIL_Q
     row[C_X] = px
     row[C_Y] = yt
     row[C_Z] = zc_final + pz
@@ -459,7 +487,7 @@ def solve_static_numpy(model, y, yaw, options, *, return_distance=False, chunk_p
                 if return_distance:
                     dist[idx, k] = gap
                     dist_y[idx, k] = yt
-                _, imin, tmin = refined_minimum(dz)
+                _, imin, tmin = side_minimum(side, dz, y[idx], sol["roll"], yaw[idx])
                 for m, b in enumerate(idx):
                     if sol["status"][m] == STATUS_NO_CONTACT:
                         side_out[b, k, S_C1] = -1
@@ -499,7 +527,7 @@ def contact_at_pose_numpy(model, pose, rail_disp, options):
             side = _Side(model, b % n_sets, k)
             rdy, rdz = rail_disp[b % n_rail, k]
             dz, _ = distance_function(side.wheel, side.table, side.grid, side.sign, [y], [zc], [roll], [yaw], rdy, rdz)
-            dmin, imin, tmin = refined_minimum(dz)
+            dmin, imin, tmin = side_minimum(side, dz, [y], np.array([roll]), np.array([yaw]), rdy)
             dmin, imin, tmin = dmin[0], imin[0], tmin[0]
             rows, overflow = [], False
             if dmin < 0.0:
