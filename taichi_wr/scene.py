@@ -63,9 +63,12 @@ class JobConfig:
 class ProfilesConfig:
     """Profile files (paths relative to the scene file) and reader options.
 
-    ``wheel``/``rail`` set both sides; ``wheel_left`` etc. override one side. ``*_options`` are
-    passed to :func:`taichi_wr.profiles.read_profile` (e.g. ``z_up``, ``units``,
-    ``flange_side``, ``bounds = [ymin_mm, ymax_mm]``).
+    ``wheel``/``rail`` set both sides; ``wheel_left``, ``wheel_right``, ``rail_left`` and
+    ``rail_right`` override one side. ``wheel_options``/``rail_options`` are passed to
+    :func:`taichi_wr.profiles.read_profile` where they apply to the file's format (plain y-z files:
+    ``z_up``, ``units``, ``flange_side``, ``delimiter``, ``skip_header``; MiniProf: ``mirror_y``,
+    ``mirror_z``; all: ``bounds = [ymin_mm, ymax_mm]``, ``trim = true``). Defaults: none (a wheel and a
+    rail must be given).
     """
 
     wheel: str = ""
@@ -160,7 +163,12 @@ class ConicityConfig:
 
 @dataclass(frozen=True)
 class OutputConfig:
-    """Where results go. ``dir`` "" = ``out/<job.name>`` (relative to the working directory)."""
+    """Where results go.
+
+    Attributes:
+        dir: output folder; "" (default) = ``out/<job.name>`` relative to the working directory.
+        csv: write the CSV files (default true). plot: write the PNG plots (default true).
+    """
 
     dir: str = ""
     csv: bool = True

@@ -197,3 +197,15 @@ def test_trim_option_reads_the_measured_worn_pair(tmp_path, capsys):
     code, out, err = _run(["geometry", "--wheel", PROFILES / "worn_high_mileage.prw", "--rail", PROFILES / "site_b_hr.prr",
                            "--rail-cant", "file", "--y", "0"], capsys)
     assert code == 2 and "not monotone" in err and "bounds" in err
+
+
+def test_every_scene_key_is_documented_with_its_section():
+    """Scene defaults are documented: every field of every section appears in its docstring."""
+    import dataclasses
+
+    from taichi_wr import scene as scene_mod
+
+    for cls in (scene_mod.JobConfig, scene_mod.ProfilesConfig, scene_mod.TrackConfig, scene_mod.PosesConfig,
+                scene_mod.ContactConfig, scene_mod.ConicityConfig, scene_mod.OutputConfig):
+        for f in dataclasses.fields(cls):
+            assert f.name in (cls.__doc__ or ""), f"{cls.__name__}.{f.name} is not documented"
