@@ -169,10 +169,10 @@ def test_tracing_line_without_yaw_is_the_plain_profile():
 
 
 def test_tracing_line_is_the_lowest_line_of_the_yawed_wheel_surface():
-    """Brute force: on a flat rail the lowest point of each yawed wheel circle... of the whole
-    surface near each circle is found by a 2-D search; the tracing line point has n_x = 0, so it
-    is where the gap to any x-invariant rail is stationary along x. Check: P lies on the circle,
-    and the surface normal (rho - R' l) at P has no x component."""
+    """The tracing-line point of a wheel circle is where the surface normal (rho - R' l) has no x
+    component (so the gap to an x-invariant rail is stationary along the track), on the lower
+    side. Check that it lies on its circle with that normal, and find the same point by a brute
+    force search for the sign changes of n_x around the circle."""
     rng = np.random.default_rng(1)
     eta = rng.uniform(0.65, 0.80, 200)
     radius = rng.uniform(0.42, 0.49, 200)
