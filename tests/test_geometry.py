@@ -17,6 +17,7 @@ from taichi_wr.geometry import MAX_CONTACTS, ContactOptions, solve_at_pose, solv
 from taichi_wr.geometry._common import STATUS_OK
 from taichi_wr.geometry.reference import rail_lookup, tracing_line
 from taichi_wr.layout import TrackLayout, build_contact_model
+from taichi_wr.profiles import read_profile
 
 from conftest import DATA
 from geometry_cases import (
@@ -608,3 +609,30 @@ def test_prescribed_roll_is_reported_even_without_contact():
     res = solve_static(model, np.array([0.095, 0.0]), 0.0, ContactOptions(roll=0.003))
     np.testing.assert_array_equal(res.roll, [0.003, 0.003])
     assert res.status[0] == 3 and res.status[1] == STATUS_OK
+
+
+def test_two_point_flange_contact_matches_contact():
+    """CONTACT testbank mbench_conf: S1002 on the Manchester UIC60 rotated by a further 0.025 rad,
+    y = 6.25 mm to the right, yaw 24 mrad, roll 0: two patches, flange root and flange. Our
+    dynamic evaluation at that pose (right wheel lowered by CONTACT's larger approach, 0.0248 mm,
+    from first touch) finds both, at the same places on wheel and rail."""
+    import math
+
+    with open(DATA / "contact_conformal" / "mbench_conf.ref.csv") as fh:
+        patches = list(csv.DictReader(fh))
+    w = profile("MBench_S1002_v3.prw")
+    # The extra rotation makes the deepest gauge-face points (below ~14.5 mm) overhang: cut them.
+    rail = read_profile(DATA / "MBench_UIC60_v3.prr", bounds=(-43.12, 30.6))
+    model = build_contact_model(w, w, rail, rail, TrackLayout(rail_cant=math.tan(0.025)), n_points=3000)
+    y, yaw = np.array([-0.00625]), np.array([-0.024])  # CONTACT's y and yaw, our signs
+    touch = solve_static(model, y, yaw, ContactOptions(roll=0.0))
+    approach = max(float(p["pen"]) for p in patches) * 1e-3
+    res = solve_at_pose(model, y, -touch.dmin[:, 1] - approach, 0.0, yaw)
+    assert res.n_contacts[0, 1] == 2
+    order = np.argsort([float(p["ycp_r"]) for p in patches])  # flange first (more negative y_r)
+    for c, i in enumerate(order):
+        p = patches[i]
+        assert abs(res.rail_lateral_mm()[0, 1, c] - float(p["ycp_r"])) < 0.1
+        assert abs(res.wheel_lateral_mm()[0, 1, c] - float(p["ycp_w"])) < 0.1
+        assert abs(res.contact["contact_angle"][0, 1, c] - float(p["deltcp_tr"])) < 0.01
+    assert (res.penetration[0, 1, :2] > 0).all()
