@@ -636,3 +636,34 @@ def test_two_point_flange_contact_matches_contact():
         assert abs(res.wheel_lateral_mm()[0, 1, c] - float(p["ycp_w"])) < 0.1
         assert abs(res.contact["contact_angle"][0, 1, c] - float(p["deltcp_tr"])) < 0.01
     assert (res.penetration[0, 1, :2] > 0).all()
+
+
+def test_three_point_contact_on_the_measured_worn_pair_matches_contact():
+    """CONTACT testbank case 33: measured worn wheel on measured worn high rail, y = 14.85 mm to the
+    right, yaw 5 mrad, roll -0.0013: three patches (flange, flange root, tread) with approaches
+    0.105, 0.097 and 0.032 mm along their normals. Lower our wheelset from first touch until the
+    flange's normal penetration (vertical overlap x cos delta) is CONTACT's 0.105 mm: the same three
+    contacts appear, with the other two normal penetrations within 2 um of CONTACT's and positions
+    within 1 mm of CONTACT's elastic patch centres (patches of 80-120 kN are several mm wide)."""
+    with open(DATA / "contact_testbank" / "testbank_worn_33_35.ref.csv") as fh:
+        patches = sorted((r for r in csv.DictReader(fh) if r["case"] == "33"), key=lambda r: float(r["ycp_r"]))
+    assert len(patches) == 3
+    wheel = profile("worn_high_mileage.prw")
+    with pytest.warns(Warning, match="trim"):
+        rail = read_profile(DATA / "site_b_hr.prr", trim=True)
+    layout = TrackLayout(gauge=1.4351, gauge_depth=0.015875, rail_cant=0.0, flange_back=1.3474, tape_offset=0.0,
+                         r0_left=0.444, r0_right=0.444)
+    model = build_contact_model(wheel, wheel, rail, rail, layout, n_points=3000)
+    y, yaw, roll = np.array([-0.01485]), np.array([-0.005]), -0.0013
+    touch = solve_static(model, y, yaw, ContactOptions(roll=roll))
+    first = solve_at_pose(model, y, -touch.dmin[:, 1] - 1e-6, roll, yaw)
+    angle_c1 = first.c1_field("contact_angle")[0, 1]
+    vertical = float(patches[0]["pen"]) * 1e-3 / np.cos(angle_c1)
+    res = solve_at_pose(model, y, -touch.dmin[:, 1] - vertical, roll, yaw)
+    assert res.n_contacts[0, 1] == 3
+    normal_pen = res.penetration[0, 1, :3] * np.cos(res.contact["contact_angle"][0, 1, :3])
+    for c, p in enumerate(patches):  # lateral order on the rail: flange, flange root, tread
+        assert abs(normal_pen[c] - float(p["pen"]) * 1e-3) < 2e-6, c
+        assert abs(res.rail_lateral_mm()[0, 1, c] - float(p["ycp_r"])) < 1.0, c
+        assert abs(res.wheel_lateral_mm()[0, 1, c] - float(p["ycp_w"])) < 1.0, c
+        assert abs(res.contact["contact_angle"][0, 1, c] - float(p["deltcp_tr"])) < 0.06, c
