@@ -649,6 +649,58 @@ def solve_roll(
     return theta, status, n_eval, resid, d_best, i_best, t_best
 
 
+@ti.func
+def wheel_contacts(
+    wheel: ti.template(),
+    rail: ti.template(),
+    grid: ti.template(),
+    contact_out: ti.template(),
+    side_out: ti.template(),
+    b: ti.i32,
+    p: ti.i32,
+    k: ti.i32,
+    active: ti.i32,
+    single_point: ti.i32,
+    imin: ti.i32,
+    tmin: ti.f64,
+    y: ti.f64,
+    zc0: ti.f64,
+    dmin: ti.f64,
+    zc_final: ti.f64,
+    roll: ti.f64,
+    yaw: ti.f64,
+    rail_dy: ti.f64,
+    rail_dz: ti.f64,
+    approach: ti.f64,
+    eps_s: ti.f64,
+):
+    """The contacts of one wheel (C1 only, or eq 10-19) and its per-side outputs (count, overflow, C1).
+
+    ``active`` = 0 stores no contact (no rail below, or a lifted wheel). Gaps are measured from
+    ``dmin`` at centre height ``zc0``; positions are given at ``zc_final``.
+    """
+    count = 0
+    overflow = 0
+    if active:
+        if single_point == 1:
+            write_contact(wheel, rail, grid, contact_out, b, p, k, 0, imin, tmin, 0.0, y, zc_final, roll, yaw, rail_dy, rail_dz)
+            count = 1
+        else:
+            count, overflow = side_contacts(
+                wheel, rail, grid, contact_out, b, p, k, y, zc0, dmin, zc_final, roll, yaw, rail_dy, rail_dz, approach, eps_s
+            )
+    side_out[b, k, S_NCONT] = ti.cast(count, ti.f64)
+    side_out[b, k, S_OVERFLOW] = ti.cast(overflow, ti.f64)
+    c1 = -1
+    best = BIG
+    for c in range(MAX_CONTACTS):
+        if c < count:
+            if contact_out[b, k, c, C_GAP] < best:
+                best = contact_out[b, k, c, C_GAP]
+                c1 = c
+    side_out[b, k, S_C1] = ti.cast(c1, ti.f64)
+
+
 @ti.kernel
 def kernel_static_contact(
     # Params:
@@ -716,26 +768,10 @@ def kernel_static_contact(
                     )
                     distance_out[b, k, i] = g
                     distance_y_out[b, k, i] = y + py
-            count = 0
-            overflow = 0
-            if status != STATUS_NO_CONTACT:
-                if single_point == 1:
-                    write_contact(wheel, rail, grid, contact_out, b, p, k, 0, imin, tmin, 0.0, y, zc, theta, yaw, 0.0, 0.0)
-                    count = 1
-                else:
-                    count, overflow = side_contacts(
-                        wheel, rail, grid, contact_out, b, p, k, y, zc0, dmin, zc, theta, yaw, 0.0, 0.0, approach, eps_s
-                    )
-            side_out[b, k, S_NCONT] = ti.cast(count, ti.f64)
-            side_out[b, k, S_OVERFLOW] = ti.cast(overflow, ti.f64)
-            c1 = -1
-            best = BIG
-            for c in range(MAX_CONTACTS):
-                if c < count:
-                    if contact_out[b, k, c, C_GAP] < best:
-                        best = contact_out[b, k, c, C_GAP]
-                        c1 = c
-            side_out[b, k, S_C1] = ti.cast(c1, ti.f64)
+            wheel_contacts(
+                wheel, rail, grid, contact_out, side_out, b, p, k, status != STATUS_NO_CONTACT, single_point,
+                imin, tmin, y, zc0, dmin, zc, theta, yaw, 0.0, 0.0, approach, eps_s,
+            )
 
 
 @ti.kernel
@@ -773,24 +809,8 @@ def kernel_contact_at_pose(
             rail_dy = rail_in[b % n_rail, k, 0]
             rail_dz = rail_in[b % n_rail, k, 1]
             dmin, imin, tmin = side_minimum(wheel, rail, grid, p, k, y, zc, roll, yaw, rail_dy, rail_dz)
-            count = 0
-            overflow = 0
-            if dmin < 0.0:
-                if single_point == 1:
-                    write_contact(wheel, rail, grid, contact_out, b, p, k, 0, imin, tmin, 0.0, y, zc, roll, yaw, rail_dy, rail_dz)
-                    count = 1
-                else:
-                    count, overflow = side_contacts(
-                        wheel, rail, grid, contact_out, b, p, k, y, zc, dmin, zc, roll, yaw, rail_dy, rail_dz, -dmin, eps_s
-                    )
             side_out[b, k, S_DMIN] = dmin
-            side_out[b, k, S_NCONT] = ti.cast(count, ti.f64)
-            side_out[b, k, S_OVERFLOW] = ti.cast(overflow, ti.f64)
-            c1 = -1
-            best = BIG
-            for c in range(MAX_CONTACTS):
-                if c < count:
-                    if contact_out[b, k, c, C_GAP] < best:
-                        best = contact_out[b, k, c, C_GAP]
-                        c1 = c
-            side_out[b, k, S_C1] = ti.cast(c1, ti.f64)
+            wheel_contacts(
+                wheel, rail, grid, contact_out, side_out, b, p, k, dmin < 0.0, single_point,
+                imin, tmin, y, zc, dmin, zc, roll, yaw, rail_dy, rail_dz, -dmin, eps_s,
+            )

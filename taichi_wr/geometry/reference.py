@@ -442,6 +442,15 @@ def _close(clusters, cluster):
     return True
 
 
+def _store_wheel(side_out, contact, b, k, rows, overflow):
+    """A wheel's contact rows and per-side outputs (count, overflow, slot of C1 or -1)."""
+    for c, row in enumerate(rows):
+        contact[b, k, c] = row
+    side_out[b, k, S_NCONT] = len(rows)
+    side_out[b, k, S_OVERFLOW] = float(overflow)
+    side_out[b, k, S_C1] = int(np.argmin([r[C_GAP] for r in rows])) if rows else -1
+
+
 def solve_static_numpy(model, y, yaw, options, *, return_distance=False, chunk_points=2_000_000):
     """Static contact geometry for B poses. Same outputs as the Taichi kernel.
 
@@ -500,11 +509,7 @@ def solve_static_numpy(model, y, yaw, options, *, return_distance=False, chunk_p
                         rows, overflow = detect_contacts(
                             side, gap[m], y[b], sol["zc"][m], sol["roll"][m], yaw[b], options
                         )
-                    for c, row in enumerate(rows):
-                        contact[b, k, c] = row
-                    side_out[b, k, S_NCONT] = len(rows)
-                    side_out[b, k, S_OVERFLOW] = float(overflow)
-                    side_out[b, k, S_C1] = int(np.argmin([r[C_GAP] for r in rows])) if rows else -1
+                    _store_wheel(side_out, contact, b, k, rows, overflow)
     out = {"pose": pose, "side": side_out, "contact": contact}
     if return_distance:
         out["distance"] = dist
@@ -538,12 +543,8 @@ def contact_at_pose_numpy(model, pose, rail_disp, options):
                     gap = np.where(dz[0] < BIG, dz[0] - dmin, BIG)
                     at_pose = _ApproachOptions(approach=-dmin, eps_s=options.eps_s)
                     rows, overflow = detect_contacts(side, gap, y, zc, roll, yaw, at_pose, rdy, rdz)
-            for c, row in enumerate(rows):
-                contact[b, k, c] = row
             side_out[b, k, S_DMIN] = dmin
-            side_out[b, k, S_NCONT] = len(rows)
-            side_out[b, k, S_OVERFLOW] = float(overflow)
-            side_out[b, k, S_C1] = int(np.argmin([r[C_GAP] for r in rows])) if rows else -1
+            _store_wheel(side_out, contact, b, k, rows, overflow)
     return {"side": side_out, "contact": contact}
 
 
