@@ -48,6 +48,7 @@ def contact_parameters(scene: Scene) -> ContactParameters:
         friction_coefficient=c.friction_coefficient,
         kalker_factor=c.kalker_factor,
         effective_rolling_radius=c.rolling_curvature == "r/cos",
+        lateral_curvature=c.lateral_curvature,
     )
 
 

@@ -135,6 +135,9 @@ class ContactConfig:
             "r" (the plain rolling radius, the paper's eq 23-24 / Zhai choice; docs/mechanics.md).
         normal_law: normal force of a dynamic contact: "hertz" (N = C_H delta^1.5 from the contact's
             curvatures, paper eq 23-24), "g-worn" or "g-conical" (the G-law of eq 16-17).
+        lateral_curvature: the relative lateral curvature Hertz takes in a dynamic contact:
+            "overlap" (measured from the width of the contact's overlap region, default) or
+            "point" ((k_wheel + k_rail) / 2 at the contact point); docs/mechanics.md.
     """
 
     n_points: int = 1200
@@ -153,6 +156,7 @@ class ContactConfig:
     poisson_ratio: float = 0.3
     rolling_curvature: str = "r/cos"
     normal_law: str = "hertz"
+    lateral_curvature: str = "overlap"
 
 
 @dataclass(frozen=True)
@@ -279,6 +283,7 @@ _CHOICES = {
     ("job", "kind"): ("geometry", "conicity", "dynamics"),
     ("contact", "rolling_curvature"): ("r/cos", "r"),
     ("contact", "normal_law"): ("hertz", "g-worn", "g-conical"),
+    ("contact", "lateral_curvature"): ("overlap", "point"),
     ("simulation", "track"): ("rigid",),
     ("vehicle", "preset"): ("crh2",),
     ("route", "direction"): ("left", "right"),

@@ -136,8 +136,14 @@ C_NORMAL_APPROACH = 14
     C_FORCE_Y,
     C_FORCE_Z,
 ) = range(15, 29)
+#: At-pose column: the relative lateral curvature B [1/m] of the contact measured from the width of
+#: its overlap region (the distance function's region below the rail around the contact;
+#: geometry._kernels.overlap_curvature, docs/mechanics.md "Lateral curvature"): what Hertz takes
+#: with ``lateral_curvature = "overlap"``; the point value (k_wheel + k_rail) / 2 where the region is
+#: not measurable.
+C_LATERAL_CURV = 29
 #: Width of the per-contact array of the forces-at-a-pose call.
-C_NCOL_FORCES = 29
+C_NCOL_FORCES = 30
 
 #: Per-wheel resultants, last axis of ``wheel`` (B, 2, W_NCOL): force on the wheel from all its
 #: contacts [N] and their moment about the wheelset centre [N m], track axes.
@@ -164,6 +170,7 @@ CONTACT_FIELDS = {
 FORCE_FIELDS = {
     "vertical_overlap": C_VERTICAL_OVERLAP,
     "normal_approach": C_NORMAL_APPROACH,
+    "lateral_curvature": C_LATERAL_CURV,
     "normal_force": C_NORMAL_FORCE,
     "creep_force_1": C_CREEP_FORCE_1,
     "creep_force_2": C_CREEP_FORCE_2,
@@ -224,6 +231,10 @@ class DeviceContactModel:
         grid: (P, 2, 6) rail grid [q0 m, dq m, nodes, highest point z m, roll pivot q m, pivot z m].
         hertz: (N_h, 3) Hertz shape table over s = ln(B/A) (mechanics.hertz.build_hertz_table).
         bounds: (P, 2, 4) bounds for the contact window's rescan rule (window_bounds).
+        slope_near: (P, 2, nt) per rail node the steepest rail slope within WINDOW_LATERAL_REACH
+            (window_slope_near), for the window's per-point rescan rule.
+        yaw_sens: (P, 2, n) per wheel point the bound K of how fast its tracing point moves with
+            yaw (window_yaw_sensitivity), for the same rule.
         kalker: (2, 4, 10, 3) Kalker's coefficient table (mechanics.kalker.KALKER_TABLE).
         hertz_s_min, hertz_step: the Hertz table's grid.
         pack: the argpack handed to every kernel (built once).
@@ -232,6 +243,8 @@ class DeviceContactModel:
 
     host: object = field(repr=False)
     bounds: object = field(repr=False)
+    slope_near: object = field(repr=False)
+    yaw_sens: object = field(repr=False)
     wheel: object = field(repr=False)
     rail: object = field(repr=False)
     grid: object = field(repr=False)
@@ -274,6 +287,8 @@ class DeviceContactModel:
             "hertz": np.asarray(table["values"], dtype=np.float64),
             "kalker": np.asarray(KALKER_TABLE, dtype=np.float64),
             "bounds": window_bounds(model),
+            "slope_near": window_slope_near(model),
+            "yaw_sens": window_yaw_sensitivity(model),
         }
         dev = {name: _to_device(arr) for name, arr in arrays.items()}
         UPLOADS.count += 1
@@ -288,16 +303,87 @@ class DeviceContactModel:
         )
 
 
+#: Lateral reach [m] of the contact window's per-point rescan rule: the window is kept only while
+#: every wheel point can have moved at most this far across the rail since the last full scan, so
+#: that the steepest rail slope within this reach of a point bounds how fast its gap can change
+#: (geometry._kernels.wheel_contacts_window). 2 mm: some hundred steps of lateral motion in a curve.
+WINDOW_LATERAL_REACH = 2.0e-3
+
+
+#: Roll and yaw limits [rad] of the window's per-point rescan rule (beyond them the window rescans
+#: every step): |roll| <= WINDOW_ROLL_LIMIT; |yaw| <= the profile set's yaw limit (window_bounds,
+#: column 4): WINDOW_YAW_LIMIT or less, so that every wheel point's tracing line stays well
+#: defined (yaw^2 (1 + tan^2 delta) <= 1/2 for the steepest point).
+WINDOW_ROLL_LIMIT = 0.02
+WINDOW_YAW_LIMIT = 0.02
+
+
+def window_yaw_sensitivity(model) -> np.ndarray:
+    """(P, 2, n) per wheel point: K such that its tracing point (eq 4-5) moves by at most
+    K max(|yaw_0|, |yaw_1|) |yaw_1 - yaw_0| (|dpy| + |dpz|, m) when the yaw changes from yaw_0 to
+    yaw_1 within the yaw limit at |roll| <= WINDOW_ROLL_LIMIT.
+
+    With l = (-cos(roll) sin(yaw), cos(roll) cos(yaw), sin(roll)), u = l_x^2, s2 = 1 - u, t = tan
+    delta: py = l_y a0 + l_z b0, pz = l_z a0 - l_y b0, a0 = eta - r t u / s2,
+    b0 = r sqrt(1 - u (1 + t^2)) / s2; every yaw derivative carries sin(yaw) (|d l_y / d yaw| <=
+    |yaw|, |du / d yaw| <= 2 |yaw|), and with u <= u_max = sin^2(yaw limit), A = 1 - u (1 + t^2)
+    >= 1/2: |da0/du| <= r |t| / s2^2, |db0/du| <= r ((1 + t^2) / (2 sqrt(1/2) s2) + 1 / s2^2),
+    so |dpy/dyaw| + |dpz/dyaw| <= |yaw| K with
+    K = |eta| + r |t| u_max / s2 + r / s2 + 2 (1 + sin(roll limit)) (r |t| / s2^2 + |db0/du|).
+    """
+    return _yaw_sensitivity(model, window_bounds(model))
+
+
+def _yaw_sensitivity(model, bounds) -> np.ndarray:
+    from taichi_wr.layout import WHEEL_ETA, WHEEL_R, WHEEL_TAND  # noqa: PLC0415
+
+    out = np.zeros(model.wheel.shape[:3])
+    for p in range(model.wheel.shape[0]):
+        for k in range(2):
+            w = model.wheel[p, k]
+            eta, r, t = np.abs(w[:, WHEEL_ETA]), w[:, WHEEL_R], np.abs(w[:, WHEEL_TAND])
+            u_max = np.sin(bounds[p, k, 4]) ** 2
+            s2 = 1.0 - u_max
+            db0 = r * ((1.0 + t * t) / (2.0 * np.sqrt(0.5) * s2) + 1.0 / s2 ** 2)
+            da0 = r * t / s2 ** 2
+            out[p, k] = eta + r * t * u_max / s2 + r / s2 + 2.0 * (1.0 + np.sin(WINDOW_ROLL_LIMIT)) * (da0 + db0)
+    return out
+
+
+def window_slope_near(model, reach: float = WINDOW_LATERAL_REACH) -> np.ndarray:
+    """(P, 2, nt) per rail-table node j: the steepest |dz/dq| of the nodes within reach + one cell
+    of node j (node values x 1.1 + 0.1, the margin of window_bounds for the Hermite cells), so that
+    for any q within ``reach`` of a point of cell j (or j's left neighbour cell) the rail slope is
+    below it. Nodes beyond the table's used length repeat the last used node's value."""
+    from taichi_wr.layout import GRID_DQ, GRID_N, RAIL_DZDQ  # noqa: PLC0415
+
+    n_sets, _, nt = model.rail.shape[:3]
+    out = np.zeros((n_sets, 2, nt))
+    for p in range(n_sets):
+        for k in range(2):
+            g = model.rail_grid[p, k]
+            nv = int(g[GRID_N])
+            slope = 1.1 * np.abs(model.rail[p, k, :nv, RAIL_DZDQ]) + 0.1
+            m = int(np.ceil(reach / g[GRID_DQ])) + 2
+            padded = np.concatenate([np.full(m, slope[0]), slope, np.full(m, slope[-1])])
+            windows = np.lib.stride_tricks.sliding_window_view(padded, 2 * m + 1)
+            out[p, k, :nv] = windows.max(axis=1)
+            out[p, k, nv:] = out[p, k, nv - 1]
+    return out
+
+
 def window_bounds(model) -> np.ndarray:
-    """(P, 2, 4) per profile set and side: steepest rail slope |dz/dq| (node values x 1.1 + 0.1, a
+    """(P, 2, 6) per profile set and side: steepest rail slope |dz/dq| (node values x 1.1 + 0.1, a
     margin for the Hermite cells between nodes), steepest wheel |tan delta|, farthest wheel point
-    from the wheelset centre [m], farthest rail-table point from the rail's roll pivot [m]
-    (geometry._kernels.BOUND_* columns)."""
+    from the wheelset centre [m], farthest rail-table point from the rail's roll pivot [m], the
+    yaw limit of the window rule [rad] (WINDOW_YAW_LIMIT, or less so that
+    yaw^2 (1 + tan^2 delta) <= 1/2 for the steepest point) and the largest yaw sensitivity K
+    (window_yaw_sensitivity) (geometry._kernels.BOUND_* columns)."""
     from taichi_wr.layout import GRID_N, GRID_PIVOT_Q, GRID_PIVOT_Z, GRID_DQ, GRID_Q0, RAIL_DZDQ, RAIL_Z  # noqa: PLC0415
     from taichi_wr.layout import WHEEL_ETA, WHEEL_R, WHEEL_TAND  # noqa: PLC0415
 
     n_sets = model.wheel.shape[0]
-    out = np.zeros((n_sets, 2, 4))
+    out = np.zeros((n_sets, 2, 6))
     for p in range(n_sets):
         for k in range(2):
             g = model.rail_grid[p, k]
@@ -309,6 +395,10 @@ def window_bounds(model) -> np.ndarray:
             out[p, k, 1] = float(np.abs(wheel[:, WHEEL_TAND]).max())
             out[p, k, 2] = float(np.hypot(wheel[:, WHEEL_ETA], wheel[:, WHEEL_R]).max())
             out[p, k, 3] = float(np.hypot(q - g[GRID_PIVOT_Q], table[:, RAIL_Z] - g[GRID_PIVOT_Z]).max())
+            tmax = float(np.abs(wheel[:, WHEEL_TAND]).max())
+            out[p, k, 4] = min(WINDOW_YAW_LIMIT, float(np.arcsin(min(1.0, np.sqrt(0.5 / (1.0 + tmax * tmax))))))
+    sens = _yaw_sensitivity(model, out)
+    out[:, :, 5] = sens.max(axis=2)
     return out
 
 

@@ -101,6 +101,7 @@ def pack_parameters(params: ContactParameters, device, *, normal_law: int, singl
     par[k.PAR_G_EXPO] = g_expo
     par[k.PAR_ZC_OFFSET] = zc_offset
     par[k.PAR_WINDOW_SKIN] = window_skin
+    par[k.PAR_LATERAL_CURV] = float(params.lateral_curvature == "overlap")
     return par[None, :]
 
 

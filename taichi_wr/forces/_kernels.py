@@ -34,6 +34,7 @@ from taichi_wr.types import (
     C_FORCE_X,
     C_FORCE_Y,
     C_FORCE_Z,
+    C_LATERAL_CURV,
     C_NORMAL_APPROACH,
     C_NORMAL_FORCE,
     C_RADIUS,
@@ -79,10 +80,11 @@ _NDF = ti.types.ndarray(dtype=ti.f64)
 #: Options of the force evaluation: eq 19's eps_s, single_point (0/1), the normal law
 #: (types.NORMAL_LAW_*), the G-law's G = g_coef R^g_expo [m N^-2/3] (used when normal_law != Hertz),
 #: zc_offset = the mean nominal rolling radius [m] (pose dz -> centre height), and the contact
-#: window's skin [m] (geometry._kernels.wheel_contacts_window; 0 = every step a full scan).
+#: window's skin [m] (geometry._kernels.wheel_contacts_window; 0 = every step a full scan), and
+#: overlap_curvature (1: Hertz takes the measured B of C_LATERAL_CURV, 0: the point curvatures).
 ForceOptions = ti.types.struct(
     eps_s=ti.f64, single_point=ti.i32, normal_law=ti.i32, g_coef=ti.f64, g_expo=ti.f64, zc_offset=ti.f64,
-    window_skin=ti.f64,
+    window_skin=ti.f64, overlap_curvature=ti.i32,
 )
 
 # The outputs are three plain ndarrays. (Taichi 1.7.4 fails to compile a kernel taking two argpacks
@@ -178,8 +180,12 @@ def wheelset_forces(
         for c in range(MAX_CONTACTS):
             if c < count:
                 radius = contact_out[b, k, c, C_RADIUS]
-                profile = vec4(radius, contact_out[b, k, c, C_ANGLE], contact_out[b, k, c, C_WHEEL_CURV],
-                               contact_out[b, k, c, C_RAIL_CURV])
+                rail_curv = contact_out[b, k, c, C_RAIL_CURV]
+                wheel_curv = contact_out[b, k, c, C_WHEEL_CURV]
+                if opts.overlap_curvature != 0:
+                    # The wheel curvature that gives the measured B with the rail's: (k_w + k_r) / 2 = B.
+                    wheel_curv = 2.0 * contact_out[b, k, c, C_LATERAL_CURV] - rail_curv
+                profile = vec4(radius, contact_out[b, k, c, C_ANGLE], wheel_curv, rail_curv)
                 yc = contact_out[b, k, c, C_Y]
                 zcp = contact_out[b, k, c, C_Z]
                 arm = vec3(contact_out[b, k, c, C_X], yc - pose[POSE_Y], zcp - zc)
@@ -231,8 +237,9 @@ def wheelset_forces(
     PAR_G_EXPO,
     PAR_ZC_OFFSET,
     PAR_WINDOW_SKIN,
-) = range(16)
-PAR_NCOL = 16
+    PAR_LATERAL_CURV,
+) = range(17)
+PAR_NCOL = 17
 
 
 @ti.func
@@ -257,6 +264,7 @@ def unpack_parameters(par: ti.template(), row: ti.i32):
         g_expo=par[row, PAR_G_EXPO],
         zc_offset=par[row, PAR_ZC_OFFSET],
         window_skin=par[row, PAR_WINDOW_SKIN],
+        overlap_curvature=ti.cast(par[row, PAR_LATERAL_CURV], ti.i32),
     )
     return mat, opts
 

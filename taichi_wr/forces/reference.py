@@ -34,6 +34,7 @@ from taichi_wr.types import (
     C_SPIN,
     C_SPIN_MOMENT,
     C_WHEEL_CURV,
+    C_LATERAL_CURV,
     C_X,
     C_Y,
     C_Z,
@@ -111,7 +112,8 @@ def forces_at_pose_numpy(model, pose, motion, rails, params, *, eps_s=0.05, sing
         inputs = {
             "rolling_radius": rows[:, C_RADIUS],
             "contact_angle": rows[:, C_ANGLE],
-            "wheel_curvature": rows[:, C_WHEEL_CURV],
+            "wheel_curvature": (2.0 * rows[:, C_LATERAL_CURV] - rows[:, C_RAIL_CURV]
+                                if params.lateral_curvature == "overlap" else rows[:, C_WHEEL_CURV]),
             "rail_curvature": rows[:, C_RAIL_CURV],
             "contact_point": arm,
             "wheel_velocity": velocity[bb],

@@ -50,9 +50,12 @@ from taichi_wr.layout import (
 )
 from taichi_wr.types import (
     BIG,
+    WINDOW_LATERAL_REACH,
+    WINDOW_ROLL_LIMIT,
     C_ANGLE,
     C_GAP,
     C_INDEX,
+    C_LATERAL_CURV,
     C_NORMAL_APPROACH,
     C_RADIUS,
     C_RAIL_CURV,
@@ -97,6 +100,8 @@ ContactTables = ti.types.argpack(
     hertz=ti.types.ndarray(dtype=ti.f64, ndim=2),
     kalker=ti.types.ndarray(dtype=ti.f64, ndim=4),
     bounds=ti.types.ndarray(dtype=ti.f64, ndim=3),
+    slope_near=ti.types.ndarray(dtype=ti.f64, ndim=3),
+    yaw_sens=ti.types.ndarray(dtype=ti.f64, ndim=3),
 )
 
 #: Scratch of the at-pose contact search: the contact-window state (B, 2, WIN_NCOL) and the gap
@@ -110,20 +115,33 @@ ContactScratch = ti.types.argpack(
 #: contact window's rescan rule: the steepest rail slope |dz/dq|, the steepest wheel |tan delta|,
 #: the largest distance of a wheel point from the wheelset centre [m], and of a rail-table point
 #: from the rail's roll pivot [m].
-BOUND_RAIL_SLOPE, BOUND_WHEEL_TAND, BOUND_WHEEL_REACH, BOUND_RAIL_REACH = range(4)
-BOUND_NCOL = 4
+#: BOUND_YAW_LIMIT, BOUND_YAW_SENS: the window rule's yaw limit [rad] and largest yaw sensitivity
+#: K [m] of the wheel points (types.window_bounds, types.window_yaw_sensitivity).
+BOUND_RAIL_SLOPE, BOUND_WHEEL_TAND, BOUND_WHEEL_REACH, BOUND_RAIL_REACH, BOUND_YAW_LIMIT, BOUND_YAW_SENS = range(6)
+BOUND_NCOL = 6
 
 #: Columns of the contact-window state (B, 2, WIN_NCOL) per wheel: valid (0/1), first and last
 #: wheel point of the window, and the pose and rail state of the last full scan (centre height,
 #: lateral, roll, yaw; rail lateral, vertical, roll).
-WIN_VALID, WIN_LO, WIN_HI, WIN_ZC, WIN_Y, WIN_ROLL, WIN_YAW, WIN_RAIL_DY, WIN_RAIL_DZ, WIN_RAIL_ROLL = range(10)
-WIN_NCOL = 10
+#: WIN_MARGIN: the per-point rescan margin of that scan [m] (wheel_contacts_window); WIN_SCANS and
+#: WIN_POINTS count the full scans and the wheel points evaluated since the window state was
+#: zeroed (diagnostics: where the contact search's time goes).
+(WIN_VALID, WIN_LO, WIN_HI, WIN_ZC, WIN_Y, WIN_ROLL, WIN_YAW, WIN_RAIL_DY, WIN_RAIL_DZ, WIN_RAIL_ROLL, WIN_MARGIN,
+ WIN_YAW_MARGIN, WIN_SCANS, WIN_POINTS) = range(14)
+WIN_NCOL = 14
 #: Points on each side of the in-skin span that the window keeps (the parabola refinement and the
 #: minimum test of a penetrating point read its two neighbours on each side).
 WINDOW_DILATION = 2
 #: The window is used while the bound on how far any gap can have moved since the last full scan
 #: stays below this share of the skin (a factor 2 of safety on the bound itself).
 WINDOW_BOUND_SHARE = 0.5
+#: On a full scan a point joins the window while its gap is below skin (1 + min(S, cap)), S the
+#: steepest rail slope near it (see side_minimum_window): points over a steep gauge face then
+#: keep larger margins, so the window is rescanned less often. The cap keeps the far flange of an
+#: inner wheel (over the gauge face, gaps of several mm) out of the window. 30: the least work per
+#: step on the R400 run among 0, 3, 10, 30 and 46 (docs/timeloop.md); any value gives the same
+#: results (the rule is exact for every window).
+WINDOW_SLOPE_CAP = 30.0
 
 #: One wheel being evaluated: wheelset b, profile set p, side k, wheelset lateral position y [m],
 #: centre height zc0 at which gaps are measured and zc at which positions are reported [m], roll
@@ -785,27 +803,35 @@ def wheel_contacts(cm: ti.template(), contact_out: ti.template(), side_out: ti.t
 
 
 @ti.func
-def window_gap_bound(cm: ti.template(), w: ti.template(), rf: ti.template(), win: ti.template()) -> ti.f64:
-    """Bound on how much any wheel point's gap can have changed since the window's full scan [m].
+def window_motion(cm: ti.template(), w: ti.template(), rf: ti.template(), win: ti.template()):
+    """How far the wheel and rail have moved since the window's full scan: (vertical, across, yaw
+    term, within limits 0/1), lengths in m.
 
-    g_i = zc + pz_i - z_rail(q_i) - dz_rail with q_i = sign (y + py_i - dy_rail): the centre height
-    and the rail's vertical move g directly; a lateral move dq changes z_rail by at most
-    s_max |dq|; roll moves the points (py, pz) rigidly by at most reach |d roll|, yaw by at most
-    reach (1 + max|tan delta|) |d yaw|; a rail roll moves the rail surface by at most its reach
-    |d roll_rail|. Summed with the slope factor (1 + s_max) on every lateral and rotational term.
+    g_i = zc + pz_i - z_rail(q_i) - dz_rail with q_i = sign (y + py_i - dy_rail). ``vertical`` =
+    |d zc| + |d dz_rail| + rail_reach |d roll_rail| moves every gap directly; ``across`` = |d y| +
+    |d dy_rail| + reach |d roll| + rail_reach |d roll_rail| bounds how far a wheel point moves
+    relative to the rail surface by translation, wheelset roll (a rigid rotation of the tracing
+    points at zero yaw) and rail roll; the yaw moves tracing point i by at most K_i Y with the yaw
+    term Y = max(|yaw_0|, |yaw|) |yaw - yaw_0| (types.window_yaw_sensitivity), valid while roll and
+    yaw stay within the rule's limits (types.WINDOW_ROLL_LIMIT, BOUND_YAW_LIMIT), which the last
+    value reports. A point's gap has then changed by at most vertical + (1 + S_i)(across + K_i Y),
+    S_i the steepest rail slope within across + K_i Y of the point.
     """
     p = w.p
     k = w.k
     b = w.b
-    s_max = cm.bounds[p, k, BOUND_RAIL_SLOPE]
     reach = cm.bounds[p, k, BOUND_WHEEL_REACH]
-    rail_reach = cm.bounds[p, k, BOUND_RAIL_REACH]
-    d_vertical = ti.abs(w.zc0 - win[b, k, WIN_ZC]) + ti.abs(rf.dz - win[b, k, WIN_RAIL_DZ])
-    d_lateral = ti.abs(w.y - win[b, k, WIN_Y]) + ti.abs(rf.dy - win[b, k, WIN_RAIL_DY])
-    d_turn = reach * (ti.abs(w.roll - win[b, k, WIN_ROLL])
-                      + (1.0 + cm.bounds[p, k, BOUND_WHEEL_TAND]) * ti.abs(w.yaw - win[b, k, WIN_YAW]))
-    d_rail = rail_reach * ti.abs(rf.roll - win[b, k, WIN_RAIL_ROLL])
-    return d_vertical + (1.0 + s_max) * (d_lateral + d_turn + d_rail) + d_rail
+    d_rail = cm.bounds[p, k, BOUND_RAIL_REACH] * ti.abs(rf.roll - win[b, k, WIN_RAIL_ROLL])
+    vertical = ti.abs(w.zc0 - win[b, k, WIN_ZC]) + ti.abs(rf.dz - win[b, k, WIN_RAIL_DZ]) + d_rail
+    across = (ti.abs(w.y - win[b, k, WIN_Y]) + ti.abs(rf.dy - win[b, k, WIN_RAIL_DY])
+              + reach * ti.abs(w.roll - win[b, k, WIN_ROLL]) + d_rail)
+    yaw_max = ti.max(ti.abs(w.yaw), ti.abs(win[b, k, WIN_YAW]))
+    yaw_term = yaw_max * ti.abs(w.yaw - win[b, k, WIN_YAW])
+    within = 0
+    if (yaw_max <= cm.bounds[p, k, BOUND_YAW_LIMIT] and ti.abs(w.roll) <= WINDOW_ROLL_LIMIT
+            and ti.abs(win[b, k, WIN_ROLL]) <= WINDOW_ROLL_LIMIT):
+        within = 1
+    return vertical, across, yaw_term, within
 
 
 @ti.func
@@ -814,7 +840,12 @@ def side_minimum_window(cm: ti.template(), w: ti.template(), rf: ti.template(), 
 
     The same minimum, index and parabola as :func:`side_minimum` over those points (no pruning:
     every gap is stored for :func:`side_contacts`). Also returns the first and last point whose
-    gap is below ``skin`` [m] (-1 when none). Returns (dmin, index, t, first, last).
+    gap is below ``skin`` [m] (-1 when none; on a full scan: below skin (1 + S_i), see below) and,
+    for a full scan (lo..hi every point), the rescan margins of the window that [first - WINDOW_DILATION, last + WINDOW_DILATION] makes: the
+    smallest m_i = (g_i - floor) / (2 (1 + S_i)) and m_i / K_i over the points outside it, floor =
+    (1 - WINDOW_BOUND_SHARE) skin, S_i the steepest rail slope within WINDOW_LATERAL_REACH of point
+    i (slope_near) and K_i its yaw sensitivity (yaw_sens); BIG when no point is outside.
+    Returns (dmin, index, t, first, last, margins vec2).
     """
     p = w.p
     k = w.k
@@ -832,6 +863,16 @@ def side_minimum_window(cm: ti.template(), w: ti.template(), rf: ti.template(), 
     best_q = 0.0
     first = -1
     last = -1
+    full = lo == 0 and hi == n - 1
+    floor = (1.0 - WINDOW_BOUND_SHARE) * skin
+    nv = ti.cast(cm.grid[p, k, GRID_N], ti.i32)
+    # Margins of the points left of the window (settled: more than WINDOW_DILATION + 1 points
+    # behind the scan, so known to be outside once `first` is found) and right of it (points
+    # more than WINDOW_DILATION after the latest in-skin point).
+    recent = ti.Matrix([[BIG, BIG]] * (WINDOW_DILATION + 1))
+    settled = ti.Vector([BIG, BIG])
+    prefix = ti.Vector([BIG, BIG])
+    suffix = ti.Vector([BIG, BIG])
     for i in range(lo, hi + 1):
         px, py, pz, ok = tracing_point(cm.wheel[p, k, i, WHEEL_ETA], cm.wheel[p, k, i, WHEEL_R], cm.wheel[p, k, i, WHEEL_TAND], axle)
         q = sign * (y + py - rf.dy)
@@ -851,10 +892,32 @@ def side_minimum_window(cm: ti.template(), w: ti.template(), rf: ti.template(), 
             best = g
             best_i = i
             best_q = qt
-        if g < skin:
+        in_skin = g < skin
+        if full:
+            m = ti.Vector([BIG, BIG])
+            if g < BIG:
+                j = ti.cast(ti.min(ti.max((qt - q_lo) * inv_dq, 0.0), ti.cast(nv - 1, ti.f64)), ti.i32)
+                slope1 = 1.0 + cm.slope_near[p, k, j]
+                # Over a steep rail a point's gap changes fast with lateral motion; taking such
+                # points into the window while g < skin (1 + S) keeps every outside margin
+                # >= (skin - floor) / 2 (a lateral width of about the skin on a steep face).
+                in_skin = g < skin * ti.min(slope1, 1.0 + WINDOW_SLOPE_CAP)
+                m1 = (g - floor) / (2.0 * slope1)
+                m = ti.Vector([m1, m1 / cm.yaw_sens[p, k, i]])
+            for c in ti.static(range(2)):
+                settled[c] = ti.min(settled[c], recent[WINDOW_DILATION, c])
+                for r in ti.static(range(WINDOW_DILATION, 0, -1)):
+                    recent[r, c] = recent[r - 1, c]
+                recent[0, c] = m[c]
+            if first < 0:
+                prefix = settled  # at the first in-skin point f: the points <= f - WINDOW_DILATION - 1
+            if last >= 0 and i > last + WINDOW_DILATION:
+                suffix = ti.min(suffix, m)
+        if in_skin:
             if first < 0:
                 first = i
             last = i
+            suffix = ti.Vector([BIG, BIG])
     if best < BIG:
         s = (best_q - q_lo) * inv_dq
         if best_i == 0 or best_i == n - 1 or s < 1.0 or s > s_hi - 1.0:
@@ -869,7 +932,126 @@ def side_minimum_window(cm: ti.template(), w: ti.template(), rf: ti.template(), 
         if g_left < BIG and g_right < BIG and den > 0.0:
             t = 0.5 * (g_left - g_right) / den
             dmin = best - 0.125 * (g_left - g_right) ** 2 / den
-    return dmin, best_i, t, first, last
+    return dmin, best_i, t, first, last, ti.min(prefix, suffix)
+
+
+@ti.func
+def overlap_crossing(cm: ti.template(), p: ti.i32, k: ti.i32, gaps: ti.template(), b: ti.i32, start: ti.i32, step: ti.i32, bound: ti.i32, eta_c: ti.f64):
+    """Distance [m, along the wheel's lateral coordinate eta] from eta_c to where the stored absolute
+    gaps of wheel points start, start + step, ... first reach 0 (linear between the last point below
+    the rail and the first not below it); -1 when point ``bound`` is reached first."""
+    j = start
+    going = 1
+    while going == 1:  # no short-circuit 'and' in Taichi: never read past the bound
+        if j == bound:
+            going = 0
+        elif gaps[b, k, j + step] < 0.0:
+            j += step
+        else:
+            going = 0
+    width = -1.0
+    if j != bound:
+        g_in = gaps[b, k, j]
+        g_out = gaps[b, k, j + step]
+        e_in = cm.wheel[p, k, j, WHEEL_ETA]
+        e_out = cm.wheel[p, k, j + step, WHEEL_ETA]
+        if g_out >= 0.5 * BIG:
+            width = ti.abs(e_in - eta_c)  # no rail beyond: the region ends at the last point
+        else:
+            width = ti.abs(e_in + (e_out - e_in) * (g_in / (g_in - g_out)) - eta_c)
+    return width
+
+
+@ti.func
+def parabola_crossing(cm: ti.template(), p: ti.i32, k: ti.i32, start: ti.i32, step: ti.i32, eta_c: ti.f64, overlap: ti.f64, c2: ti.f64):
+    """:func:`overlap_crossing` of the parabola -overlap + c2 (eta - eta_c)^2 sampled at the wheel
+    points (the point curvature's overlap region with the same discretisation); -1 at the table end."""
+    n = cm.wheel.shape[2]
+    bound = 0
+    if step > 0:
+        bound = n - 1
+    j = start
+    going = 1
+    while going == 1:
+        if j == bound:
+            going = 0
+        elif -overlap + c2 * (cm.wheel[p, k, j + step, WHEEL_ETA] - eta_c) ** 2 < 0.0:
+            j += step
+        else:
+            going = 0
+    width = -1.0
+    if j != bound:
+        e_in = cm.wheel[p, k, j, WHEEL_ETA]
+        e_out = cm.wheel[p, k, j + step, WHEEL_ETA]
+        g_in = -overlap + c2 * (e_in - eta_c) ** 2
+        g_out = -overlap + c2 * (e_out - eta_c) ** 2
+        width = ti.abs(e_in + (e_out - e_in) * (g_in / (g_in - g_out)) - eta_c)
+    return width
+
+
+@ti.func
+def overlap_curvature(cm: ti.template(), contact_out: ti.template(), w: ti.template(), gaps: ti.template(), lo: ti.i32, hi: ti.i32, count: ti.i32):
+    """The relative lateral curvature B [1/m] of each contact from its overlap region (C_LATERAL_CURV).
+
+    Around a contact with vertical overlap o and contact angle delta, the stored gaps of the wheel
+    points are below the rail (< 0) over a region of half-width w along eta; a parabolic gap
+    -o + (B / cos^3 delta) eta^2 (two profiles of relative curvature B) has w^2 = o cos^3 delta / B,
+    so B = o cos^3 delta / w^2 measures the curvature over the width the contact really covers
+    (where the profile curvature changes inside the patch, e.g. at the boundary of two arcs, B
+    changes smoothly as the region moves instead of jumping). The crossings are linear between
+    points; that discretisation error is removed by the same construction on the point
+    curvature's parabola sampled at the same points (w is scaled by w_exact / w_sampled of that
+    parabola). Each side is walked up to the midpoint to the neighbouring contact (contacts are in
+    lateral order) and within lo..hi; the two sides' half-widths are averaged (one side when the
+    other reaches its bound); the point value (k_w + k_r) / 2 where neither side closes or the
+    contact's own point is not below the rail.
+    """
+    p = w.p
+    k = w.k
+    b = w.b
+    for c in range(MAX_CONTACTS):
+        if c < count:
+            x = contact_out[b, k, c, C_INDEX]
+            i_c = ti.cast(ti.floor(x + 0.5), ti.i32)
+            left = lo
+            right = hi
+            if c > 0:
+                left = ti.max(lo, ti.cast(ti.floor(0.5 * (x + contact_out[b, k, c - 1, C_INDEX])), ti.i32) + 1)
+            if c + 1 < count:
+                right = ti.min(hi, ti.cast(ti.floor(0.5 * (x + contact_out[b, k, c + 1, C_INDEX])), ti.i32))
+            b_point = 0.5 * (contact_out[b, k, c, C_WHEEL_CURV] + contact_out[b, k, c, C_RAIL_CURV])
+            curvature = b_point
+            overlap = contact_out[b, k, c, C_VERTICAL_OVERLAP]
+            if overlap > 0.0 and i_c >= left and i_c <= right and gaps[b, k, i_c] < 0.0:
+                i0 = ti.cast(ti.floor(x), ti.i32)
+                i1 = ti.min(i0 + 1, cm.wheel.shape[2] - 1)
+                f = x - ti.cast(i0, ti.f64)
+                eta_c = (1.0 - f) * cm.wheel[p, k, i0, WHEEL_ETA] + f * cm.wheel[p, k, i1, WHEEL_ETA]
+                cos_d = ti.cos(contact_out[b, k, c, C_ANGLE])
+                cos3 = cos_d * cos_d * cos_d
+                c2 = b_point / cos3
+                w_left = overlap_crossing(cm, p, k, gaps, b, i_c, -1, left, eta_c)
+                w_right = overlap_crossing(cm, p, k, gaps, b, i_c, 1, right, eta_c)
+                if b_point > 0.0:
+                    exact = ti.sqrt(overlap / c2)
+                    if w_left > 0.0:
+                        sampled = parabola_crossing(cm, p, k, i_c, -1, eta_c, overlap, c2)
+                        if sampled > 0.0:
+                            w_left *= exact / sampled
+                    if w_right > 0.0:
+                        sampled = parabola_crossing(cm, p, k, i_c, 1, eta_c, overlap, c2)
+                        if sampled > 0.0:
+                            w_right *= exact / sampled
+                half = -1.0
+                if w_left > 0.0 and w_right > 0.0:
+                    half = 0.5 * (w_left + w_right)
+                elif w_left > 0.0:
+                    half = w_left
+                elif w_right > 0.0:
+                    half = w_right
+                if half > 0.0:
+                    curvature = overlap * cos3 / (half * half)
+            contact_out[b, k, c, C_LATERAL_CURV] = curvature
 
 
 @ti.func
@@ -887,13 +1069,21 @@ def wheel_contacts_window(cm: ti.template(), search: ti.template(), contact_out:
     from Python pass skin 0: every point, every call.
 
     The window is the span of points whose gap was below ``skin`` at the last full scan, widened by
-    WINDOW_DILATION points. A point outside it had a gap >= skin then, and no gap can have moved by
-    more than :func:`window_gap_bound` since; while that bound stays below WINDOW_BOUND_SHARE *
-    skin, every point outside the window is still out of contact, so the window gives exactly the
-    all-points result (the same minimum, contacts and eq 18-19 decisions: an out-of-contact point
-    between two candidates separates them either way). A full scan (and a new window) is made when
-    the bound is exceeded, when the window finds no penetrating point, and when there is no valid
-    window. ``skin`` <= 0 disables the window (every step a full scan). Returns (dmin, count).
+    WINDOW_DILATION points. A point i outside it had a gap g_i >= skin then, and its gap can have
+    changed since by at most vertical + (1 + S_i)(across + K_i Y) (:func:`window_motion`; S_i the
+    steepest rail slope within WINDOW_LATERAL_REACH of it, valid while across + K_max Y <= that
+    reach and roll and yaw are within the rule's limits). The full scan stores the margins
+    M1 = min (g_i - floor) / (2 (1 + S_i)) and M2 = min (g_i - floor) / (2 (1 + S_i) K_i) over the
+    outside points, floor = (1 - WINDOW_BOUND_SHARE) skin; while vertical + across < M1 and Y < M2,
+    every outside gap is still above floor > 0 (vertical + (1 + S_i)(across + K_i Y) <=
+    (1 + S_i)(vertical + across) + (1 + S_i) K_i Y < (g_i - floor) / 2 + (g_i - floor) / 2), so
+    every point outside the window is out of contact and the window
+    gives exactly the all-points result (the same minimum, contacts and eq 18-19 decisions: an
+    out-of-contact point between two candidates separates them either way; the overlap regions of
+    :func:`overlap_curvature` end inside the window). A full scan (and a new window) is made when
+    the rule fails, when the window finds no penetrating point, and when there is no valid window.
+    ``skin`` <= 0 disables the window (every step a full scan). WIN_SCANS and WIN_POINTS count
+    the work. Returns (dmin, count).
     """
     b = w.b
     k = w.k
@@ -902,20 +1092,27 @@ def wheel_contacts_window(cm: ti.template(), search: ti.template(), contact_out:
     lo = 0
     hi = n - 1
     if skin > 0.0 and win[b, k, WIN_VALID] > 0.5:
-        if window_gap_bound(cm, w, rf, win) < WINDOW_BOUND_SHARE * skin:
+        vertical, across, yaw_term, within = window_motion(cm, w, rf, win)
+        if (within == 1 and across + cm.bounds[w.p, k, BOUND_YAW_SENS] * yaw_term <= WINDOW_LATERAL_REACH
+                and vertical + across < win[b, k, WIN_MARGIN] and yaw_term < win[b, k, WIN_YAW_MARGIN]):
             full = 0
             lo = ti.cast(win[b, k, WIN_LO], ti.i32)
             hi = ti.cast(win[b, k, WIN_HI], ti.i32)
-    dmin, imin, tmin, first, last = side_minimum_window(cm, w, rf, gaps, lo, hi, skin)
+    dmin, imin, tmin, first, last, margin = side_minimum_window(cm, w, rf, gaps, lo, hi, skin)
     if full == 0 and not (dmin < 0.0):
         full = 1
+        win[b, k, WIN_POINTS] += ti.cast(hi - lo + 1, ti.f64)
         lo = 0
         hi = n - 1
-        dmin, imin, tmin, first, last = side_minimum_window(cm, w, rf, gaps, lo, hi, skin)
+        dmin, imin, tmin, first, last, margin = side_minimum_window(cm, w, rf, gaps, lo, hi, skin)
+    win[b, k, WIN_POINTS] += ti.cast(hi - lo + 1, ti.f64)
     if full == 1:
+        win[b, k, WIN_SCANS] += 1.0
         win[b, k, WIN_VALID] = 0.0
         if skin > 0.0 and first >= 0:
             win[b, k, WIN_VALID] = 1.0
+            win[b, k, WIN_MARGIN] = margin[0]
+            win[b, k, WIN_YAW_MARGIN] = margin[1]
             win[b, k, WIN_LO] = ti.cast(ti.max(first - WINDOW_DILATION, 0), ti.f64)
             win[b, k, WIN_HI] = ti.cast(ti.min(last + WINDOW_DILATION, n - 1), ti.f64)
             win[b, k, WIN_ZC] = w.zc0
@@ -940,6 +1137,7 @@ def wheel_contacts_window(cm: ti.template(), search: ti.template(), contact_out:
             overlap = -(dmin + contact_out[b, k, c, C_GAP])
             contact_out[b, k, c, C_VERTICAL_OVERLAP] = overlap
             contact_out[b, k, c, C_NORMAL_APPROACH] = overlap * ti.cos(contact_out[b, k, c, C_ANGLE])
+    overlap_curvature(cm, contact_out, w, gaps, lo, hi, count)
     return dmin, count
 
 

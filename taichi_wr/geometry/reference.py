@@ -73,6 +73,7 @@ from taichi_wr.layout import (
     WHEEL_U,
 )
 from taichi_wr.types import (
+    C_LATERAL_CURV,
     C_NCOL_FORCES,
     C_NORMAL_APPROACH,
     C_VERTICAL_OVERLAP,
@@ -615,7 +616,73 @@ def contact_at_pose_numpy(model, pose, rail_state, options):
                 overlap = -(dmin + row[C_GAP])
                 contact[b, k, c, C_VERTICAL_OVERLAP] = overlap
                 contact[b, k, c, C_NORMAL_APPROACH] = overlap * np.cos(row[C_ANGLE])
+            overlap_curvature(side.wheel[:, WHEEL_ETA], dz[0], contact[b, k], len(rows))
     return {"side": side_out, "contact": contact}
+
+
+def _crossing(eta, gaps, start, step, bound, eta_c):
+    """The kernel's overlap_crossing: distance from eta_c to where gaps (absolute, n) starting at
+    ``start`` and walking by ``step`` first reach 0; -1 when ``bound`` is reached first."""
+    j = start
+    while j != bound and gaps[j + step] < 0.0:
+        j += step
+    if j == bound:
+        return -1.0
+    g_in, g_out = gaps[j], gaps[j + step]
+    e_in, e_out = eta[j], eta[j + step]
+    if g_out >= 0.5 * BIG:
+        return abs(e_in - eta_c)
+    return abs(e_in + (e_out - e_in) * (g_in / (g_in - g_out)) - eta_c)
+
+
+def overlap_curvature(eta, gaps, contact, count):
+    """The relative lateral curvature of each contact from its overlap region, written into
+    contact[c, C_LATERAL_CURV] (the kernel's ``overlap_curvature``; docs/mechanics.md).
+
+    eta (n,) the wheel points' lateral coordinate [m]; gaps (n,) their absolute gaps at the pose
+    [m] (BIG: no rail); contact (C, C_NCOL_FORCES) the wheel's contacts in lateral order, ``count``
+    of them, with C_INDEX, C_ANGLE, C_WHEEL_CURV, C_RAIL_CURV and C_VERTICAL_OVERLAP set.
+    """
+    n = eta.shape[0]
+    for c in range(count):
+        x = contact[c, C_INDEX]
+        i_c = int(np.floor(x + 0.5))
+        left, right = 0, n - 1
+        if c > 0:
+            left = max(0, int(np.floor(0.5 * (x + contact[c - 1, C_INDEX]))) + 1)
+        if c + 1 < count:
+            right = min(n - 1, int(np.floor(0.5 * (x + contact[c + 1, C_INDEX]))))
+        b_point = 0.5 * (contact[c, C_WHEEL_CURV] + contact[c, C_RAIL_CURV])
+        curvature = b_point
+        overlap = contact[c, C_VERTICAL_OVERLAP]
+        if overlap > 0.0 and left <= i_c <= right and gaps[i_c] < 0.0:
+            i0 = int(np.floor(x))
+            i1 = min(i0 + 1, n - 1)
+            f = x - i0
+            eta_c = (1.0 - f) * eta[i0] + f * eta[i1]
+            cos_d = np.cos(contact[c, C_ANGLE])
+            cos3 = cos_d * cos_d * cos_d
+            c2 = b_point / cos3
+            widths = [_crossing(eta, gaps, i_c, -1, left, eta_c), _crossing(eta, gaps, i_c, 1, right, eta_c)]
+            if b_point > 0.0:
+                exact = np.sqrt(overlap / c2)
+                parabola = -overlap + c2 * (eta - eta_c) ** 2
+                for side, (step, end) in enumerate(((-1, 0), (1, n - 1))):
+                    if widths[side] > 0.0:
+                        sampled = _crossing(eta, parabola, i_c, step, end, eta_c)
+                        if sampled > 0.0:
+                            widths[side] *= exact / sampled
+            w_left, w_right = widths
+            half = -1.0
+            if w_left > 0.0 and w_right > 0.0:
+                half = 0.5 * (w_left + w_right)
+            elif w_left > 0.0:
+                half = w_left
+            elif w_right > 0.0:
+                half = w_right
+            if half > 0.0:
+                curvature = overlap * cos3 / (half * half)
+        contact[c, C_LATERAL_CURV] = curvature
 
 
 class _ApproachOptions:

@@ -305,6 +305,10 @@ INPUT_SPEC: dict[str, tuple[tuple[int, ...], float | None]] = {
 NORMAL_INPUTS = ("normal_approach", "normal_force")
 
 
+#: How the relative lateral curvature of a contact at a pose is taken (ContactParameters.lateral_curvature).
+LATERAL_CURVATURES = ("overlap", "point")
+
+
 @dataclass(frozen=True)
 class ContactParameters:
     """Material and friction parameters shared by all contacts of one evaluation (runtime values).
@@ -313,6 +317,11 @@ class ContactParameters:
     G = E/(2(1+nu))); friction_coefficient mu; kalker_factor multiplies C11..C33 (default 1);
     effective_rolling_radius: A from r/cos(delta) (True, default) or r (False, the seed/Zhai form);
     min_reference_speed (m/s): floor of |V_ref| so that creepages stay finite at standstill.
+    lateral_curvature: the relative lateral curvature B that Hertz takes at a pose (forces at a pose
+    and the time loop; the per-contact mechanics take the curvatures they are given): "overlap"
+    (default: measured from the width of the contact's overlap region, so that B follows the
+    profiles over the width the contact covers; docs/mechanics.md) or "point" ((k_w + k_r) / 2
+    at the contact point).
     """
 
     young_modulus: float = 2.1e11
@@ -321,9 +330,14 @@ class ContactParameters:
     kalker_factor: float = 1.0
     effective_rolling_radius: bool = True
     min_reference_speed: float = 0.1
+    lateral_curvature: str = "overlap"
 
     def __post_init__(self):
         check_material(self.young_modulus, self.poisson_ratio)
+        if self.lateral_curvature not in LATERAL_CURVATURES:
+            raise ConfigError(
+                f"lateral_curvature: expected one of {', '.join(LATERAL_CURVATURES)}, got {self.lateral_curvature!r}"
+            )
         if not (np.isfinite(self.friction_coefficient) and self.friction_coefficient >= 0.0):
             raise ConfigError(
                 f"friction_coefficient: expected a number >= 0, got {self.friction_coefficient!r}"

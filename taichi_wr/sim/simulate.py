@@ -59,9 +59,10 @@ class SimulationOptions:
             (default 5 mm, ASSUMED: about a fifth of the flange height, far above any lift of a
             wheel that still runs on its rail).
         psi, phi: Zhai's parameters (0.5, 0.5).
-        window_skin: the contact window's skin [m] (1 mm; 0 = every wheel point every step): between
-            full scans only the points whose gap was within the skin are evaluated, with a rescan
-            rule that keeps the results those of the full scan (geometry._kernels.wheel_contacts_window).
+        window_skin: the contact window's skin [m] (0.125 mm; 0 = every wheel point every step):
+            between full scans only the points whose gap was within the skin are evaluated, with a
+            rescan rule that keeps the results those of the full scan
+            (geometry._kernels.wheel_contacts_window; the skin changes the work, not the results).
     """
 
     dt: float = 1.0e-4
@@ -72,7 +73,7 @@ class SimulationOptions:
     lift_limit: float = 0.005
     psi: float = 0.5
     phi: float = 0.5
-    window_skin: float = 1.0e-3
+    window_skin: float = 1.25e-4
 
     def __post_init__(self):
         if not (math.isfinite(self.dt) and 1e-6 <= self.dt <= 1e-3):
