@@ -29,8 +29,12 @@ Keys read from ``summary`` (all optional): ``static_wheel_load_N`` (Q0: one numb
 wheelset; default: the mean of (Q_left + Q_right) / 2 of each wheelset over the run),
 ``hunting_frequency_hz`` (f0 for the instability band; default: the peak of the SumY spectrum
 in 0.5-15 Hz), ``curve_section_m`` ([s_start, s_end] of the full-cant arc, for the quasi-static
-values; default: not evaluated), ``alpha_prudhomme`` (1.0; 0.85 for freight wagons), and
-``limits`` (a dict overriding entries of :data:`LIMITS`).
+values; default: not evaluated), ``alpha_prudhomme`` (1.0; 0.85 for freight wagons),
+``flange_angle_rad`` and ``friction_coefficient`` (both given: Nadal's flange-climb limit of Y/Q
+is checked too, :func:`nadal_limit`), and ``limits`` (a dict overriding entries of :data:`LIMITS`).
+
+Whole runs on disk: :func:`assess_columns` (a run's time-series table plus its summary.json,
+which adds the wheelsets' stations) and :func:`assess_dir` (``taichi-wr assess RUN_DIR``).
 """
 
 from __future__ import annotations
@@ -60,6 +64,10 @@ LIMITS = {
     "Y_qst_N": 60e3,  # quasi-static guiding force (ASSUMED, EN 14363:2005 from memory)
     "Q_qst_N": 145e3,  # quasi-static wheel force (ASSUMED, EN 14363:2005 from memory)
 }
+
+#: Fewest samples assess_run takes: the zero-phase filters pad each end with 3 x (2 sections + 1)
+#: samples (scipy's sosfiltfilt default: 27 for the 8-pole band-pass).
+MIN_SAMPLES = 64
 
 _Y_RE = re.compile(r"^ws(\d+)_(left|right)_Y_N$")
 
@@ -182,6 +190,13 @@ def prudhomme_limit_n(q0_n: float, alpha: float = 1.0) -> float:
     return alpha * (10e3 + 2.0 * q0_n / 3.0)
 
 
+def nadal_limit(flange_angle_rad: float, friction: float) -> float:
+    """Nadal's flange-climb limit of Y/Q: (tan delta - mu) / (1 + mu tan delta), delta the maximum
+    flange angle of the wheel [rad], mu the wheel-rail friction coefficient (Nadal 1896)."""
+    t = math.tan(float(flange_angle_rad))
+    return (t - float(friction)) / (1.0 + float(friction) * t)
+
+
 def stability_limit_n(q0_n: float, alpha: float = 1.0) -> float:
     """Instability limit of the sliding rms of band-passed SumY: (SumY)_lim / 2 [N]."""
     return 0.5 * prudhomme_limit_n(q0_n, alpha)
@@ -218,7 +233,7 @@ def _wheelsets(timeseries) -> list[int]:
     return sorted(axles)
 
 
-def assess_run(timeseries: dict, summary: dict | None = None) -> dict:
+def assess_run(timeseries: dict, summary: dict | None = None, series: dict | None = None) -> dict:
     """Assess one run (module docstring: the column contract and the summary keys it reads).
 
     Returns a JSON-ready dict: ``settings`` (filters, windows, limits), ``wheels`` (per
@@ -226,6 +241,10 @@ def assess_run(timeseries: dict, summary: dict | None = None) -> dict:
     ``axles`` (per ``ws{a}``: Q0, SumY 2 m percentiles, Prud'homme limit, instability rms and
     limit, f0), ``checks`` (a list of {name, value, limit, pass, clause}; pass None = not
     evaluated) and ``pass`` (all evaluated checks pass).
+
+    ``series``: a dict that, when given, receives the assessed quantities along the route for
+    plots: ``series["wheels"][name] = {"s": centres, "Y_over_Q_2m": ..., "s_raw": s, "dQ_over_Q0": ...}``,
+    ``series["axles"][name] = {"s": centres, "SumY_2m_N": ..., "s_rms": ..., "SumY_rms_N": ...}``.
     """
     summary = dict(summary or {})
     limits = dict(LIMITS)
@@ -235,6 +254,8 @@ def assess_run(timeseries: dict, summary: dict | None = None) -> dict:
         if key not in timeseries:
             raise ConfigError(f"assess: missing column {key}")
     t = np.asarray(timeseries["time_s"], dtype=np.float64)
+    if t.size < MIN_SAMPLES:
+        raise ConfigError(f"assess: the run has {t.size} samples; at least {MIN_SAMPLES} are needed (a longer run)")
     fs = _fs(t)
     dist = np.asarray(timeseries["distance_m"], dtype=np.float64)
     if dist.shape != t.shape:
@@ -243,6 +264,11 @@ def assess_run(timeseries: dict, summary: dict | None = None) -> dict:
     section = summary.get("curve_section_m")
     q0_given = summary.get("static_wheel_load_N")
     f0_given = summary.get("hunting_frequency_hz")
+    flange, mu = summary.get("flange_angle_rad"), summary.get("friction_coefficient")
+    nadal = nadal_limit(flange, mu) if flange is not None and mu is not None else None
+    if series is not None:
+        series.setdefault("wheels", {})
+        series.setdefault("axles", {})
 
     wheels, axle_out, checks = {}, {}, []
     for idx, a in enumerate(axles):
@@ -276,8 +302,14 @@ def assess_run(timeseries: dict, summary: dict | None = None) -> dict:
                 w["Y_qst_N"] = quasi_static(s_ws, y[side], section)
                 w["Q_qst_N"] = quasi_static(s_ws, q[side], section)
             wheels[name] = w
+            if series is not None:
+                c_yq, _ = sliding_mean(s_ws, np.zeros_like(s_ws))
+                series["wheels"][name] = {"s": c_yq, "Y_over_Q_2m": yq_mean, "s_raw": s_ws, "dQ_over_Q0": dq}
             checks.append(_check(f"{name} Y/Q (2 m mean, 99.85 %)", w["Y_over_Q_2m_p99.85"], limits["Y_over_Q"],
                                  "derailment quotient, EN 14363 (limit 0.8)"))
+            if nadal is not None:
+                checks.append(_check(f"{name} Y/Q (2 m mean, 99.85 %) vs Nadal", w["Y_over_Q_2m_p99.85"], nadal,
+                                     "Nadal's flange-climb limit (tan d - mu) / (1 + mu tan d)"))
             checks.append(_check(f"{name} dQ/Q0 (99.85 %)", w["dQ_over_Q0_p99.85"], limits["dQ_over_Q0"],
                                  "wheel unloading, ASSUMED limit"))
             if section is not None:
@@ -299,8 +331,12 @@ def assess_run(timeseries: dict, summary: dict | None = None) -> dict:
         else:
             f0, f0_source = dominant_frequency(raw_sum, fs), "peak of the SumY spectrum in 0.5-15 Hz"
         band = (max(f0 - STABILITY_HALF_BAND_HZ, STABILITY_MIN_LOW_HZ), f0 + STABILITY_HALF_BAND_HZ)
-        _, rms = sliding_rms(s_ws, bandpass(raw_sum, fs, *band))
+        c_rms, rms = sliding_rms(s_ws, bandpass(raw_sum, fs, *band))
         rms_max = _finite(rms.max()) if rms.size else None
+        if series is not None:
+            c_sy, _ = sliding_mean(s_ws, np.zeros_like(s_ws))
+            series["axles"][f"ws{a}"] = {"s": c_sy, "SumY_2m_N": sy_mean, "s_rms": c_rms, "SumY_rms_N": rms,
+                                         "SumY_limit_N": lim_sy, "SumY_rms_limit_N": stability_limit_n(q0, alpha)}
         axle_out[f"ws{a}"] = {
             "Q0_N": q0,
             "Q0_source": q0_source,
@@ -333,6 +369,9 @@ def assess_run(timeseries: dict, summary: dict | None = None) -> dict:
             "stability_step_m": STABILITY_STEP_M,
             "alpha_prudhomme": alpha,
             "limits": limits,
+            "nadal_limit": nadal,
+            "flange_angle_rad": float(flange) if flange is not None else None,
+            "friction_coefficient": float(mu) if mu is not None else None,
             "curve_section_m": list(section) if section is not None else None,
         },
         "wheels": wheels,
@@ -340,3 +379,114 @@ def assess_run(timeseries: dict, summary: dict | None = None) -> dict:
         "checks": checks,
         "pass": bool(all(evaluated)) if evaluated else None,
     }
+
+
+# ----------------------------------------------------------------------------------- runs on disk
+
+#: Summary keys assess_run reads (docs/assessment.md); a dynamics run's summary.json holds them in
+#: its "assessment_inputs" block (taken first) or at the top level.
+SUMMARY_KEYS = ("static_wheel_load_N", "hunting_frequency_hz", "curve_section_m", "alpha_prudhomme", "limits",
+                "flange_angle_rad", "friction_coefficient")
+
+
+def assess_columns(columns: dict, summary: dict | None = None, series: dict | None = None) -> dict:
+    """:func:`assess_run` of a dynamics run's time-series table (taichi_wr.sim.outputs columns) with its
+    summary: the inputs of ``summary["assessment_inputs"]`` (or the top level), and the wheelsets'
+    own stations ``distance_m + wheelset_station_offsets_m[a]`` when the summary gives the offsets."""
+    summary = dict(summary or {})
+    inputs = dict(summary.get("assessment_inputs") or {})
+    keys = {k: inputs.get(k, summary.get(k)) for k in SUMMARY_KEYS}
+    keys = {k: v for k, v in keys.items() if v is not None}
+    ts = dict(columns)
+    offsets = inputs.get("wheelset_station_offsets_m")
+    if offsets is not None and "distance_m" in ts:
+        dist = np.asarray(ts["distance_m"], dtype=np.float64)
+        for a, off in enumerate(offsets):
+            ts.setdefault(f"ws{a + 1}_left_s_m", dist + float(off))
+    return assess_run(ts, keys, series)
+
+
+def read_timeseries(path) -> dict:
+    """{column: array} of a run's ``timeseries.parquet`` (pyarrow), with a clear error on a bad file."""
+    from pathlib import Path  # noqa: PLC0415
+
+    p = Path(path)
+    if not p.is_file():
+        raise ConfigError(f"{p}: time-series file not found (expected a dynamics run's timeseries.parquet)")
+    import pyarrow.parquet as pq  # noqa: PLC0415
+
+    try:
+        table = pq.read_table(p)
+    except Exception as exc:  # pyarrow raises several types for a broken file
+        raise ConfigError(f"{p}: not a readable Parquet file ({exc})") from None
+    return {name: table.column(name).to_numpy() for name in table.column_names}
+
+
+def assess_dir(run_dir, *, plot: bool = True) -> tuple[dict, dict]:
+    """Assess the run in ``run_dir`` (``taichi-wr assess``): reads ``timeseries.parquet`` and, when
+    present, ``summary.json``; writes ``assessment.json`` and (``plot``) ``assessment.png`` there.
+    Returns (the assessment, {file kind: path})."""
+    import json  # noqa: PLC0415
+    from pathlib import Path  # noqa: PLC0415
+
+    d = Path(run_dir)
+    if not d.is_dir():
+        raise ConfigError(f"{d}: run folder not found")
+    cols = read_timeseries(d / "timeseries.parquet")
+    summary = {}
+    if (d / "summary.json").is_file():
+        try:
+            summary = json.loads((d / "summary.json").read_text(encoding="utf-8"))
+        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+            raise ConfigError(f"{d / 'summary.json'}: not valid JSON ({exc})") from None
+    series = {}
+    result = assess_columns(cols, summary, series)
+    files = {"assessment": str(d / "assessment.json")}
+    (d / "assessment.json").write_text(json.dumps(result, indent=2))
+    if plot:
+        files["assessment_png"] = str(plot_assessment(result, series, d / "assessment.png", title=str(summary.get("name", d.name))))
+    return result, files
+
+
+def plot_assessment(result: dict, series: dict, path, *, title: str = ""):
+    """The assessed quantities along the route with their limits (PNG): 2 m Y/Q of every wheel,
+    2 m SumY of every wheelset, dQ/Q0 of every wheel, 100 m rms of band-passed SumY."""
+    from pathlib import Path  # noqa: PLC0415
+
+    import matplotlib  # noqa: PLC0415
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt  # noqa: PLC0415
+
+    limits = result["settings"]["limits"]
+    fig, axes = plt.subplots(4, 1, figsize=(9, 10.5), sharex=True)
+    for name, w in series.get("wheels", {}).items():
+        axes[0].plot(w["s"], w["Y_over_Q_2m"], lw=0.8, label=name)
+        axes[2].plot(w["s_raw"], w["dQ_over_Q0"], lw=0.6, label=name)
+    axes[0].axhline(limits["Y_over_Q"], color="k", ls="--", lw=1, label=f"limit {limits['Y_over_Q']:g}")
+    if result["settings"].get("nadal_limit") is not None:
+        axes[0].axhline(result["settings"]["nadal_limit"], color="r", ls=":", lw=1,
+                        label=f"Nadal {result['settings']['nadal_limit']:.2f}")
+    axes[2].axhline(limits["dQ_over_Q0"], color="k", ls="--", lw=1, label=f"limit {limits['dQ_over_Q0']:g}")
+    for i, (name, a) in enumerate(series.get("axles", {}).items()):
+        line, = axes[1].plot(a["s"], np.asarray(a["SumY_2m_N"]) * 1e-3, lw=0.8, label=name)
+        axes[1].axhline(a["SumY_limit_N"] * 1e-3, color=line.get_color(), ls="--", lw=0.8)
+        axes[1].axhline(-a["SumY_limit_N"] * 1e-3, color=line.get_color(), ls="--", lw=0.8)
+        line, = axes[3].plot(a["s_rms"], np.asarray(a["SumY_rms_N"]) * 1e-3, ".-", lw=0.8, label=name)
+        axes[3].axhline(a["SumY_rms_limit_N"] * 1e-3, color=line.get_color(), ls="--", lw=0.8)
+    axes[0].set_ylabel("Y/Q, 2 m mean")
+    axes[1].set_ylabel("SumY, 2 m mean [kN]\n(dashed: Prud'homme)")
+    axes[2].set_ylabel("dQ/Q0 (20 Hz)")
+    axes[3].set_ylabel("SumY rms 100 m [kN]\n(f0 +- 2 Hz; dashed: limit)")
+    axes[3].set_xlabel("distance along the route [m] (each wheelset's own station)")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=6, ncol=4, loc="upper left")
+    verdict = {True: "PASS", False: "FAIL", None: "not evaluated"}[result["pass"]]
+    fig.suptitle(f"{title}: EN 14363-style assessment, {verdict}", fontsize=10)
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

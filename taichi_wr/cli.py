@@ -1,4 +1,5 @@
-"""Command line: ``taichi-wr run SCENE``, ``taichi-wr geometry ...``, ``taichi-wr conicity ...``.
+"""Command line: ``taichi-wr run SCENE``, ``taichi-wr geometry ...``, ``taichi-wr conicity ...``,
+``taichi-wr assess RUN_DIR``.
 
 Errors in input (files, options, scene keys) print one line ``taichi-wr: error: ...`` and exit
 with status 2; no traceback.
@@ -268,7 +269,27 @@ def build_parser() -> argparse.ArgumentParser:
     con.add_argument("--delta-r-csv", metavar="OUT.csv", help="write y_mm,delta_r_mm,roll_rad")
     con.add_argument("--plot", metavar="OUT.png", help="Delta-r(y) and tan(gamma_e)(amplitude)")
     con.set_defaults(func=cmd_conicity)
+
+    ass = sub.add_parser("assess", help="EN 14363-style assessment of a dynamics run's folder")
+    ass.add_argument("run_dir", metavar="RUN_DIR",
+                     help="a dynamics run's output folder (timeseries.parquet; summary.json when present)")
+    ass.add_argument("--no-plot", action="store_true", help="do not write assessment.png")
+    ass.add_argument("--all", action="store_true", help="print every check (default: the failed ones)")
+    ass.set_defaults(func=cmd_assess)
     return parser
+
+
+def cmd_assess(args, out) -> int:
+    """Assess RUN_DIR: writes RUN_DIR/assessment.json (the summary.json "assessment" block's content)
+    and RUN_DIR/assessment.png; prints the checks and the verdict."""
+    from taichi_wr.assess import assess_dir  # noqa: PLC0415
+    from taichi_wr.dynamics import print_assessment  # noqa: PLC0415
+
+    result, files = assess_dir(args.run_dir, plot=not args.no_plot)
+    print_assessment(result, out, every=args.all)
+    for key, value in files.items():
+        print(f"{key}: {value}", file=out)
+    return 0
 
 
 #: Options whose values may start with a minus sign ("--y -5:5:0.1"): argparse would take such a

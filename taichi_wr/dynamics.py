@@ -82,9 +82,68 @@ def build_simulation(scene: Scene, *, single_point: bool | None = None, compare:
     model, _ = build_model(scene)
     route = Route(scene.route)
     start = sim.start_m if sim.start_m > 0 else None
-    simulation = Simulation(model, vehicle_from_scene(scene), route, speeds=sim.speed_kmh / 3.6, distance=sim.distance_m,
-                            start=start, contact=contact_parameters(scene), options=options, n_worlds=len(methods))
+    vehicle = vehicle_from_scene(scene)
+    irregularity = build_scene_irregularity(scene, vehicle, len(methods))
+    simulation = Simulation(model, vehicle, route, speeds=sim.speed_kmh / 3.6, distance=sim.distance_m,
+                            start=start, contact=contact_parameters(scene), options=options, n_worlds=len(methods),
+                            irregularity=irregularity)
     return simulation, methods
+
+
+def build_scene_irregularity(scene: Scene, vehicle, n_worlds: int):
+    """The scene's ``[irregularities]`` as a :class:`taichi_wr.track.irregularities.Irregularity`
+    covering every wheelset's station over the run: from s = 0 to the leading wheelset's last
+    station (carbody start + distance + lc + lw) plus 1 m; relative files resolve against the scene."""
+    from taichi_wr.track.irregularities import build_irregularity  # noqa: PLC0415
+
+    sim = scene.simulation
+    start = sim.start_m if sim.start_m > 0 else vehicle.lc + vehicle.lw
+    length = start + sim.distance_m + vehicle.lc + vehicle.lw + 1.0
+    base = Path(scene.path).parent if scene.path else None
+    return build_irregularity(scene.irregularities, length_m=length, n_worlds=n_worlds, base_dir=base)
+
+
+def irregularity_summary(config, irregularity) -> dict:
+    """The summary.json "irregularities" block: the settings, the seed(s) and each channel's rms."""
+    rms = {}
+    if irregularity.source != "none":
+        ch = irregularity.channels(0)
+        from taichi_wr.track.irregularities import CHANNELS  # noqa: PLC0415
+
+        rms = {f"{name}_rms_mm": float(np.sqrt(np.mean(ch[:, j] ** 2)) * 1e3) for j, name in enumerate(CHANNELS)}
+    return {
+        **dataclasses.asdict(config),
+        "seed": irregularity.seeds[0] if irregularity.seeds else None,
+        "seeds": list(irregularity.seeds),
+        "tables": irregularity.n_tables,
+        "table_range_m": [irregularity.s0, irregularity.s_end],
+        **rms,
+    }
+
+
+def assessment_inputs(scene: Scene, simulation, q0) -> dict:
+    """What the assessment needs beyond the time series (summary.json "assessment_inputs"): the
+    static wheel loads, each wheelset's station offset from the carbody centre, the full-cant arc
+    (in wheelset stations) for the quasi-static values, the wheel's flange angle and the friction
+    coefficient for Nadal's limit."""
+    from taichi_wr.vehicle import body_station_offsets  # noqa: PLC0415
+    from taichi_wr.vehicle import params as VP  # noqa: PLC0415
+
+    vp = simulation.vp[0]
+    offsets = list(body_station_offsets(float(vp[VP.P_LC]), float(vp[VP.P_LW])))[3:7]
+    lengths = simulation.route.config.segment_lengths()
+    arc = [float(lengths[0] + lengths[1]), float(lengths[0] + lengths[1] + lengths[2])]
+    # The flange face: the steepest wheel slope toward the rail's gauge side (tan delta < 0 on the
+    # left wheel, > 0 on the right in the model's wheel tables; the flange back has the other sign).
+    wheel = simulation.model.wheel
+    tan_flange = max(float(np.max(-wheel[:, 0, :, 2])), float(np.max(wheel[:, 1, :, 2])))
+    return {
+        "static_wheel_load_N": [float(x) for x in q0],
+        "wheelset_station_offsets_m": [float(x) for x in offsets],
+        "curve_section_m": arc if arc[1] > arc[0] else None,
+        "flange_angle_rad": math.atan(tan_flange),
+        "friction_coefficient": float(scene.contact.friction_coefficient),
+    }
 
 
 def run_dynamics(scene: Scene, *, out_dir=None, single_point: bool | None = None, progress: bool = True,
@@ -140,7 +199,11 @@ def run_dynamics(scene: Scene, *, out_dir=None, single_point: bool | None = None
         "derailed": bool(result.status[0] == 6),
         "events": [e for e in result.events() if e["world"] == 0],
         **outputs.summary_metrics(runs[main]),
+        "irregularities": irregularity_summary(scene.irregularities, simulation.irregularity),
+        "assessment_inputs": assessment_inputs(scene, simulation, q0),
     }
+    series = {}
+    summary["assessment"] = run_assessment(runs[main], summary, series)
     for w in range(1, len(methods)):
         label = METHOD_LABELS[methods[w]]
         summary[label.replace("-", "_")] = {
@@ -161,6 +224,16 @@ def run_dynamics(scene: Scene, *, out_dir=None, single_point: bool | None = None
             files["normal_forces_png"] = str(outputs.plot_run(runs, out / "normal_forces.png", what="normal_force", title=title))
             files["contact_positions_png"] = str(outputs.plot_run(runs, out / "contact_positions.png", what="position", title=title))
             files["wheelset_motion_png"] = str(outputs.plot_motion(runs, out / "wheelset_motion.png", title=title))
+            if series:
+                from taichi_wr.assess import plot_assessment  # noqa: PLC0415
+
+                files["assessment_png"] = str(plot_assessment(summary["assessment"], series, out / "assessment.png",
+                                                              title=title))
+            if simulation.irregularity.source != "none":
+                from taichi_wr.track.irregularities import plot_irregularity  # noqa: PLC0415
+
+                files["irregularity_png"] = str(plot_irregularity(simulation.irregularity, out / "irregularity.png",
+                                                                  scene.irregularities, title=scene.job.name))
         summary["files"] = files
         path = out / "summary.json"
         tmp = path.with_suffix(".json.tmp")
@@ -168,6 +241,21 @@ def run_dynamics(scene: Scene, *, out_dir=None, single_point: bool | None = None
         tmp.replace(path)
         summary["files"]["summary"] = str(path)
     return summary
+
+
+def run_assessment(columns: dict, summary: dict, series: dict | None = None) -> dict:
+    """The summary.json "assessment" block: taichi_wr.assess.assess_columns of the main world's time
+    series, or ``{"evaluated": false, "reason": ...}`` where the run cannot be assessed (too short,
+    a derailed run's stopped log)."""
+    from taichi_wr.assess import assess_columns  # noqa: PLC0415
+
+    try:
+        out = assess_columns(columns, summary, series)
+    except ConfigError as exc:
+        if series is not None:
+            series.clear()
+        return {"evaluated": False, "reason": str(exc), "pass": None}
+    return {"evaluated": True, **out}
 
 
 def print_dynamics(summary: dict, out) -> None:
@@ -190,5 +278,28 @@ def print_dynamics(summary: dict, out) -> None:
     for e in summary["events"]:
         print(f"event: {e['text']} at t = {e['time_s']:.3f} s, s = {e['distance_m']:.2f} m, wheelset {e['wheelset']} "
               f"({e['side']})", file=out)
+    irr = summary.get("irregularities") or {}
+    if irr.get("source", "none") != "none":
+        rms = ", ".join(f"{k[:-7]} {v:.2f}" for k, v in irr.items() if k.endswith("_rms_mm"))
+        print(f"irregularities: {irr['source']} seed {irr['seed']} (rms mm: {rms})", file=out)
+    print_assessment(summary.get("assessment") or {}, out)
     for key, value in summary.get("files", {}).items():
         print(f"{key}: {value}", file=out)
+
+
+def print_assessment(assessment: dict, out, *, every: bool = False) -> None:
+    """The verdict of an assessment (taichi_wr.assess) and its failed checks (``every``: all checks)."""
+    if not assessment.get("evaluated", True):
+        print(f"assessment: not evaluated ({assessment.get('reason')})", file=out)
+        return
+    checks = assessment.get("checks", [])
+    for c in checks:
+        if every or c["pass"] is False:
+            verdict = {True: "pass", False: "FAIL", None: "n/a"}[c["pass"]]
+            value = "-" if c["value"] is None else f"{c['value']:.4g}"
+            print(f"  {c['name']:<44} {value:>10} <= {c['limit']:<10.4g} {verdict}", file=out)
+    failed = sum(c["pass"] is False for c in checks)
+    skipped = sum(c["pass"] is None for c in checks)
+    verdict = {True: "PASS", False: "FAIL", None: "not evaluated"}[assessment.get("pass")]
+    print(f"assessment (EN 14363 style, docs/assessment.md): {verdict} ({len(checks)} checks, {failed} failed, "
+          f"{skipped} not evaluated)", file=out)

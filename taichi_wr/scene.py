@@ -203,6 +203,12 @@ def _route_config_type():
     return RouteConfig
 
 
+def _irregularity_config_type():
+    from taichi_wr.track.irregularities import IrregularityConfig  # noqa: PLC0415 - keeps scene import light
+
+    return IrregularityConfig
+
+
 @dataclass(frozen=True)
 class ConicityConfig:
     """Equivalent conicity settings (EN 15302 Annex B).
@@ -250,6 +256,10 @@ class Scene:
     simulation: SimulationConfig = field(default_factory=SimulationConfig)
     vehicle: VehicleConfig = field(default_factory=VehicleConfig)
     route: typing.Any = field(default_factory=lambda: _route_config_type()())
+    #: track irregularities of a dynamics job (taichi_wr.track.irregularities.IrregularityConfig:
+    #: source, file, seed, wavelength_min_m, wavelength_max_m, ds_m, length_m, per_world,
+    #: fade_in_m, scale; defaults and meaning there and in docs/irregularities.md). Default: none.
+    irregularities: typing.Any = field(default_factory=lambda: _irregularity_config_type()())
     path: str = ""
 
     def resolve(self, relative: str) -> Path:
@@ -274,7 +284,9 @@ _SECTION_TYPES = {
     "simulation": SimulationConfig,
     "vehicle": VehicleConfig,
     "route": None,  # taichi_wr.track.route.RouteConfig (imported on use)
+    "irregularities": None,  # taichi_wr.track.irregularities.IrregularityConfig (imported on use)
 }
+_LAZY_SECTION_TYPES = {"route": _route_config_type, "irregularities": _irregularity_config_type}
 _CHOICES = {
     ("job", "kind"): ("geometry", "conicity", "dynamics"),
     ("contact", "rolling_curvature"): ("r/cos", "r"),
@@ -330,7 +342,7 @@ def _check_value(where: str, section: str, key: str, value, default):
 
 
 def _build_section(where: str, section: str, table) -> object:
-    cls = _SECTION_TYPES[section] or _route_config_type()
+    cls = _SECTION_TYPES[section] or _LAZY_SECTION_TYPES[section]()
     if not isinstance(table, dict):
         raise ConfigError(f"{where}: [{section}] must be a table, got {table!r}")
     defaults = cls()

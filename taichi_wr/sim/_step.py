@@ -6,6 +6,8 @@ For each world (vehicle) in parallel, K steps run serially inside one kernel lau
 2. per wheelset the forces at its pose (``forces._kernels.wheelset_forces``: the at-pose contact
    search with eq 10-19, Hertz normal forces, Kalker/SHE creep forces, resultants on the wheelset);
 3. derailment checks (a wheel with no rail below it, or lifted more than the limit);
+   with the rails under it displaced by the track irregularity at its station (:func:`irregularity_at`,
+   added on top of the rail state; docs/irregularities.md);
 4. the vehicle's accelerations (``vehicle._kernels.vehicle_accelerations_ti``);
 5. Zhai's explicit two-step update of the 38 DOFs (``sim._kernels.zhai_update``; psi = phi = 0 on a
    world's first step, the documented start);
@@ -70,6 +72,12 @@ from taichi_wr.types import (
     C_RAIL_Z,
     C_WHEEL_U,
     MAX_CONTACTS,
+    POSE_YAW,
+    RAIL_DY,
+    RAIL_DZ,
+    RAIL_STATE_NCOL,
+    RAIL_VY,
+    RAIL_VZ,
     S_DMIN,
     S_NCONT,
     Status,
@@ -92,22 +100,27 @@ _DERAILED = int(Status.DERAILED)
 _NON_FINITE = int(Status.NON_FINITE)
 
 #: Run controls of one launch: dt [s], steps per launch, log every k-th step, Zhai's psi and phi,
-#: the route table's ds [m], the wheel-lift limit of the derailment check [m].
+#: the route table's ds [m], the wheel-lift limit of the derailment check [m], the irregularity
+#: table's first station and step [m].
 SimControl = ti.types.struct(
-    dt=ti.f64, n_steps=ti.i32, log_every=ti.i32, psi=ti.f64, phi=ti.f64, route_ds=ti.f64, lift_limit=ti.f64
+    dt=ti.f64, n_steps=ti.i32, log_every=ti.i32, psi=ti.f64, phi=ti.f64, route_ds=ti.f64, lift_limit=ti.f64,
+    irr_s0=ti.f64, irr_ds=ti.f64,
 )
 
 #: Model arrays of the time loop beyond the contact tables: the forces' parameters (1 or W, PAR_NCOL)
 #: (forces._kernels.PAR_*; row w % rows, so single- and multi-point worlds share a launch), the packed vehicle parameters (V, N_VEHICLE_PARAMS) and the route table
-#: (N, 4) [curvature, cant angle, dcant/ds, dcurvature/ds] at s = i ds.
-SimModel = ti.types.argpack(force_par=_ND2, vehicle_par=_ND2, route_table=_ND2)
+#: (N, 4) [curvature, cant angle, dcant/ds, dcurvature/ds] at s = i ds, and the track irregularity
+#: (track.irregularities.Irregularity): rail displacements (1 or W, M, 4) [left dy, left dz, right dy,
+#: right dz] at s = irr_s0 + i irr_ds and their s-derivatives (same shape); row w % rows.
+SimModel = ti.types.argpack(force_par=_ND2, vehicle_par=_ND2, route_table=_ND2, irr_table=_ND3, irr_slope=_ND3)
 
 #: Per-world state: q, qd, the previous accelerations (W, 38) and the world record (W, WORLD_NCOL).
 SimState = ti.types.argpack(q=_ND2, qd=_ND2, qdd=_ND2, qdd_prev=_ND2, world=_ND2)
 
 #: Scratch and outputs of the last step: the contact window state (4W, 2, WIN_NCOL) and gap buffer
 #: (4W, 2, n) of every wheel (geometry._kernels.wheel_contacts_window), body track data (W, 7, 4), wheelset loads (W, 4, 3) force
-#: and moment, rail states (R, 2, 6) (zeros on a rigid track), contacts (4W, 2, C, C_NCOL_FORCES),
+#: and moment, rail states (R, 2, 6) (zeros on a rigid track), the rail states the contact call takes
+#: (4W, 2, 6): rail state plus irregularity under each wheelset, contacts (4W, 2, C, C_NCOL_FORCES),
 #: per-side (4W, 2, S_NCOL) and per-wheel (4W, 2, W_NCOL) results, and the log buffer
 #: (W, rows per launch, LOG_NCOL).
 SimWork = ti.types.argpack(
@@ -117,6 +130,7 @@ SimWork = ti.types.argpack(
     load_force=_ND3,
     load_moment=_ND3,
     rail_state=_ND3,
+    rail_contact=_ND3,
     contact_out=_ND4,
     side_out=_ND3,
     wheel_out=_ND3,
@@ -131,6 +145,41 @@ def wheelset_pose(state: ti.template(), w: ti.i32, a: ti.i32):
     pose = vec4(state.q[w, i0 + 1], state.q[w, i0 + 2], state.q[w, i0 + 3], state.q[w, i0 + 4])
     rates = vec4(state.qd[w, i0 + 1], state.qd[w, i0 + 2], state.qd[w, i0 + 3], state.qd[w, i0 + 4])
     return pose, rates
+
+
+@ti.func
+def irregularity_at(model: ti.template(), ctl: ti.template(), w: ti.i32, s: ti.f64):
+    """(displacement vec4, slope vec4) of the rails at station s [m] of world w from the irregularity
+    table: [left dy, left dz, right dy, right dz] [m] and their d/ds [m/m], linearly interpolated
+    (values held beyond the table, slopes 0 there). NumPy reference:
+    track.irregularities.Irregularity.sample / sample_ds."""
+    row = w % model.irr_table.shape[0]
+    n = model.irr_table.shape[1]
+    u = (s - ctl.irr_s0) / ctl.irr_ds
+    i = ti.min(ti.max(ti.cast(ti.floor(u), ti.i32), 0), n - 2)
+    f = ti.min(ti.max(u - ti.cast(i, ti.f64), 0.0), 1.0)
+    inside = s >= ctl.irr_s0 and s <= ctl.irr_s0 + ti.cast(n - 1, ti.f64) * ctl.irr_ds
+    disp = vec4(0.0)
+    slope = vec4(0.0)
+    for j in ti.static(range(4)):
+        disp[j] = model.irr_table[row, i, j] * (1.0 - f) + model.irr_table[row, i + 1, j] * f
+        if inside:
+            slope[j] = model.irr_slope[row, i, j] * (1.0 - f) + model.irr_slope[row, i + 1, j] * f
+    return disp, slope
+
+
+@ti.func
+def rails_with_irregularity(work: ti.template(), b: ti.i32, r: ti.i32, disp: ti.template(), slope: ti.template(),
+                            speed: ti.f64):
+    """work.rail_contact[b] = work.rail_state[r] with the irregularity of :func:`irregularity_at`
+    added: each rail's dy, dz and, as their rates, speed * d/ds (roll untouched)."""
+    for k in ti.static(range(2)):
+        for j in ti.static(range(RAIL_STATE_NCOL)):
+            work.rail_contact[b, k, j] = work.rail_state[r, k, j]
+        work.rail_contact[b, k, RAIL_DY] += disp[2 * k]
+        work.rail_contact[b, k, RAIL_DZ] += disp[2 * k + 1]
+        work.rail_contact[b, k, RAIL_VY] += speed * slope[2 * k]
+        work.rail_contact[b, k, RAIL_VZ] += speed * slope[2 * k + 1]
 
 
 @ti.func
@@ -204,11 +253,17 @@ def accelerations(cm: ti.template(), model: ti.template(), state: ti.template(),
         b = 4 * w + a
         pose, rates = wheelset_pose(state, w, a)
         body = 3 + a
+        # The irregularity under this wheelset, on top of the rail state (rigid: zeros). The contact
+        # search takes the yaw relative to the rails' local direction (alignment slope), the creepage
+        # the rails' lateral rate V da/ds: together the ground-fixed rails (docs/irregularities.md).
+        disp, slope = irregularity_at(model, ctl, w, s + body_station_ti(model.vehicle_par, v, body))
+        rails_with_irregularity(work, b, b % n_rail, disp, slope, speed)
+        pose[POSE_YAW] -= 0.5 * (slope[0] + slope[2])
         motion = vec8(
             speed, rates[0], rates[1], rates[2], rates[3], spin, work.body_track[w, body, 0],
             speed * work.body_track[w, body, 2],
         )
-        force, moment = wheelset_forces(cm, mat, opts, b, pose, motion, work.rail_state, b % n_rail,
+        force, moment = wheelset_forces(cm, mat, opts, b, pose, motion, work.rail_contact, b,
                                         work.contact_out, work.side_out, work.wheel_out, work)
         for j in ti.static(range(3)):
             work.load_force[w, a, j] = force[j]

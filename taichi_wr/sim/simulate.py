@@ -150,10 +150,14 @@ class Simulation:
         start: carbody-centre station at the start [m]; None puts the last wheelset at s = 0.
         contact: :class:`ContactParameters`; options: :class:`SimulationOptions`.
         n_worlds: W.
+        irregularity: :class:`taichi_wr.track.irregularities.Irregularity` (1 or W tables) seen by
+            the wheelsets at their stations; None = perfect track (a zero table: the same arithmetic
+            as no irregularity at all, bit for bit).
     """
 
     def __init__(self, contact_model, vehicles, route: Route, *, speeds, distance: float, start: float | None = None,
-                 contact: ContactParameters | None = None, options: SimulationOptions | None = None, n_worlds: int = 1):
+                 contact: ContactParameters | None = None, options: SimulationOptions | None = None, n_worlds: int = 1,
+                 irregularity=None):
         self.options = options or SimulationOptions()
         self.contact = contact or ContactParameters()
         if not (isinstance(n_worlds, int) and n_worlds >= 1):
@@ -192,6 +196,15 @@ class Simulation:
         self.spin_radius = float(centred.c1_field("rolling_radius")[0].mean())
         self._touch_dz = float(centred.dz[0])  # centre height (minus r0) where the centred wheels touch
         self._table, self._ds = route_table(route)
+        if irregularity is None:
+            from taichi_wr.track.irregularities import build_irregularity  # noqa: PLC0415
+
+            irregularity = build_irregularity()
+        if irregularity.table.shape[0] not in (1, n_worlds) or irregularity.table.shape[2] != 4 \
+                or irregularity.table_ds.shape != irregularity.table.shape or irregularity.table.shape[1] < 2:
+            raise ConfigError(f"irregularity: expected tables (1 or {n_worlds}, >= 2, 4), got {irregularity.table.shape} "
+                              f"and {irregularity.table_ds.shape}")
+        self.irregularity = irregularity
         self._build_device()
         self.reset()
 
@@ -217,7 +230,9 @@ class Simulation:
                             eps_s=0.05, zc_offset=self.model.layout.r0_mean, window_skin=o.window_skin)
             for sp in self.single_point
         ])
-        self._model = _step.SimModel(force_par=up(par), vehicle_par=up(self.vp), route_table=up(self._table))
+        irr = self.irregularity
+        self._model = _step.SimModel(force_par=up(par), vehicle_par=up(self.vp), route_table=up(self._table),
+                                     irr_table=up(irr.table), irr_slope=up(irr.table_ds))
         self.q, self.qd, self.qdd, self.qdd_prev = (nd(W, D.N_DOF) for _ in range(4))
         self.world = nd(W, L.WORLD_NCOL)
         self.rows_per_launch = o.steps_per_launch // o.log_every
@@ -230,6 +245,7 @@ class Simulation:
             "load_force": nd(W, 4, 3),
             "load_moment": nd(W, 4, 3),
             "rail_state": nd(1, 2, RAIL_STATE_NCOL),
+            "rail_contact": nd(4 * W, 2, RAIL_STATE_NCOL),
             "contact_out": nd(4 * W, 2, MAX_CONTACTS, C_NCOL_FORCES),
             "side_out": nd(4 * W, 2, S_NCOL),
             "wheel_out": nd(4 * W, 2, W_NCOL),
@@ -244,7 +260,9 @@ class Simulation:
         if n_steps not in self._ctl:
             o = self.options
             self._ctl[n_steps] = self._step.SimControl(dt=o.dt, n_steps=int(n_steps), log_every=o.log_every, psi=o.psi,
-                                                       phi=o.phi, route_ds=self._ds, lift_limit=o.lift_limit)
+                                                       phi=o.phi, route_ds=self._ds, lift_limit=o.lift_limit,
+                                                       irr_s0=float(self.irregularity.s0),
+                                                       irr_ds=float(self.irregularity.ds))
         return self._ctl[n_steps]
 
     def initial_state(self) -> tuple[np.ndarray, np.ndarray]:

@@ -110,6 +110,8 @@ class IrregularityConfig:
             gets its own sample with seed + w (sweeps over seeds). Not allowed with a file.
         fade_in_m: the generated irregularity is faded in over this distance from s = 0 by a
             half-cosine ramp (0 = none; the default), so that a run can start in equilibrium.
+        scale: amplitude factor on the generated or measured irregularity (1 = the spectrum or the
+            file as it is; the PSD scales with scale^2). Must be >= 0.
     """
 
     source: str = "none"
@@ -121,6 +123,7 @@ class IrregularityConfig:
     length_m: float = 0.0
     per_world: bool = False
     fade_in_m: float = 0.0
+    scale: float = 1.0
 
     def __post_init__(self):
         if not isinstance(self.source, str) or self.source not in SOURCES:
@@ -143,6 +146,7 @@ class IrregularityConfig:
             "ds_m": _number("ds_m", self.ds_m, positive=True),
             "length_m": _number("length_m", self.length_m, minimum=0.0),
             "fade_in_m": _number("fade_in_m", self.fade_in_m, minimum=0.0),
+            "scale": _number("scale", self.scale, minimum=0.0),
         }
         if not values["wavelength_max_m"] > values["wavelength_min_m"]:
             raise ConfigError(
@@ -376,7 +380,7 @@ def build_irregularity(
         if base_dir is not None and not path.is_absolute():
             path = Path(base_dir) / path
         s, rails = read_irregularity_file(path)
-        return resample_rails(s, rails, config.ds_m, source="file")
+        return resample_rails(s, rails * config.scale, config.ds_m, source="file")
     length = config.length_m if config.length_m > 0.0 else length_m
     if length is None or not length > 0.0:
         raise ConfigError(
@@ -386,8 +390,8 @@ def build_irregularity(
     tables, derivs = [], []
     for seed in seeds:
         _, ch, dch = generate_channels(config, length, seed=seed)
-        tables.append(channels_to_rails(ch))
-        derivs.append(channels_to_rails(dch))
+        tables.append(channels_to_rails(ch) * config.scale)
+        derivs.append(channels_to_rails(dch) * config.scale)
     return Irregularity(0.0, config.ds_m, np.stack(tables), np.stack(derivs), config.source, seeds)
 
 
@@ -505,3 +509,62 @@ def write_irregularity_file(path, s, rails, kind: str = "rails") -> None:
     lines = [",".join(_FORMATS[kind])]
     lines += [",".join([f"{si:.6f}"] + [f"{x:.6f}" for x in row]) for si, row in zip(s, values)]
     Path(path).write_text("\n".join(lines) + "\n", encoding="utf-8")
+
+
+# ------------------------------------------------------------------------------------------- plots
+
+
+def channel_psd(irregularity: Irregularity, world: int = 0, nperseg_m: float = 100.0):
+    """Welch estimate of the four channels' PSD of one table: (Omega [rad/m], S (n, 4) [m^2/(rad/m)]),
+    one-sided in Omega (the module's convention: S_Omega = S_f / (2 pi)); Hann windows of
+    ``nperseg_m`` (or the whole table when shorter), 50 % overlap, linear detrend."""
+    from scipy.signal import welch  # noqa: PLC0415
+
+    ch = irregularity.channels(world)
+    nper = int(min(ch.shape[0], max(16, round(nperseg_m / irregularity.ds))))
+    f, p = welch(ch, fs=1.0 / irregularity.ds, window="hann", nperseg=nper, detrend="linear", axis=0)
+    return 2.0 * math.pi * f, p / (2.0 * math.pi)
+
+
+def plot_irregularity(irregularity: Irregularity, path, config: IrregularityConfig | None = None, *,
+                      world: int = 0, title: str = ""):
+    """PNG of one irregularity table: the four channels [mm] against distance, and their Welch PSD
+    against the target spectrum (when ``config.source`` is a spectrum) over the generated band."""
+    import matplotlib  # noqa: PLC0415
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt  # noqa: PLC0415
+
+    ch = irregularity.channels(world)
+    s = irregularity.s0 + irregularity.ds * np.arange(ch.shape[0])
+    omega, est = channel_psd(irregularity, world)
+    fig, axes = plt.subplots(2, 4, figsize=(15, 6.5))
+    labels = ("vertical v", "alignment a", "cross level c", "gauge g")
+    for j, name in enumerate(CHANNELS):
+        ax = axes[0, j]
+        ax.plot(s, ch[:, j] * 1e3, lw=0.6)
+        ax.set_title(f"{labels[j]}: rms {np.sqrt(np.mean(ch[:, j] ** 2)) * 1e3:.2f} mm", fontsize=9)
+        ax.set_xlabel("distance [m]")
+        ax.set_ylabel("[mm]")
+        ax.grid(alpha=0.3)
+        ax = axes[1, j]
+        sel = omega > 0
+        ax.loglog(omega[sel], est[sel, j], lw=0.8, label="sample (Welch)")
+        if config is not None and config.source in SPECTRA:
+            lo, hi = config.band_rad_per_m
+            w = np.geomspace(lo, hi, 200)
+            ax.loglog(w, psd(config.source, name, w) * config.scale**2, "k--", lw=1, label=f"target {config.source}")
+            ax.axvspan(omega[sel].min(), lo, color="0.9")
+            ax.axvspan(hi, omega[sel].max(), color="0.9")
+        ax.set_xlabel("Omega [rad/m]")
+        ax.set_ylabel("S [m^2/(rad/m)]")
+        ax.grid(alpha=0.3, which="both")
+        ax.legend(fontsize=7)
+    seeds = f", seed {irregularity.seeds[world % len(irregularity.seeds)]}" if irregularity.seeds else ""
+    fig.suptitle(f"{title} irregularity input ({irregularity.source}{seeds}; table {world})".strip(), fontsize=10)
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
