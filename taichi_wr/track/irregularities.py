@@ -108,8 +108,11 @@ class IrregularityConfig:
             normally the route's). Ignored for files (their own distance range).
         per_world: false: every world of a batch sees the same irregularity (seed); true: world w
             gets its own sample with seed + w (sweeps over seeds). Not allowed with a file.
-        fade_in_m: the generated irregularity is faded in over this distance from s = 0 by a
-            half-cosine ramp (0 = none; the default), so that a run can start in equilibrium.
+        fade_in_m: the generated irregularity is faded in over this distance from s = fade_start_m
+            by a half-cosine ramp (0 = none; the default), so that a run can start in equilibrium.
+        fade_start_m: the generated irregularity is zero before this station (0, the default: from
+            s = 0); with fade_in_m it fades in from here. A dynamics run starts with its wheelsets at
+            s = 0 .. 2 (lc + lw) (20 m for the CRH2), so 20 m keeps the start on perfect track.
         scale: amplitude factor on the generated or measured irregularity (1 = the spectrum or the
             file as it is; the PSD scales with scale^2). Must be >= 0.
     """
@@ -123,6 +126,7 @@ class IrregularityConfig:
     length_m: float = 0.0
     per_world: bool = False
     fade_in_m: float = 0.0
+    fade_start_m: float = 0.0
     scale: float = 1.0
 
     def __post_init__(self):
@@ -146,6 +150,7 @@ class IrregularityConfig:
             "ds_m": _number("ds_m", self.ds_m, positive=True),
             "length_m": _number("length_m", self.length_m, minimum=0.0),
             "fade_in_m": _number("fade_in_m", self.fade_in_m, minimum=0.0),
+            "fade_start_m": _number("fade_start_m", self.fade_start_m, minimum=0.0),
             "scale": _number("scale", self.scale, minimum=0.0),
         }
         if not values["wavelength_max_m"] > values["wavelength_min_m"]:
@@ -247,7 +252,8 @@ def generate_channels(config: IrregularityConfig, length_m: float, seed: int | N
     exact s-derivatives (N, 4) (the derivative of the cosine sum, not a finite difference).
     ``seed`` overrides ``config.seed``. The sum is periodic over the generation length
     (a power of two of samples >= max(length, 10 wavelength_max_m) / ds), of which the first
-    N = ceil(length_m / ds) + 1 samples are returned; a fade-in (``fade_in_m``) is applied last.
+    N = ceil(length_m / ds) + 1 samples are returned; a fade-in (``fade_start_m``, ``fade_in_m``) is
+    applied last.
     """
     if config.source not in SPECTRA:
         raise ConfigError(f"generate_channels: source {config.source!r} is not a spectrum")
@@ -276,10 +282,15 @@ def generate_channels(config: IrregularityConfig, length_m: float, seed: int | N
         derivs[:, j] = dx[:n_out]
     s = np.arange(n_out) * ds
     if config.fade_in_m > 0.0:
-        u = np.clip(s / config.fade_in_m, 0.0, 1.0)
+        u = np.clip((s - config.fade_start_m) / config.fade_in_m, 0.0, 1.0)
         ramp = 0.5 - 0.5 * np.cos(math.pi * u)
-        dramp = np.where(u < 1.0, 0.5 * math.pi / config.fade_in_m * np.sin(math.pi * u), 0.0)
+        inside = (u > 0.0) & (u < 1.0)
+        dramp = np.where(inside, 0.5 * math.pi / config.fade_in_m * np.sin(math.pi * u), 0.0)
         derivs = derivs * ramp[:, None] + channels * dramp[:, None]
+        channels = channels * ramp[:, None]
+    elif config.fade_start_m > 0.0:
+        ramp = (s >= config.fade_start_m).astype(np.float64)
+        derivs = derivs * ramp[:, None]
         channels = channels * ramp[:, None]
     return s, channels, derivs
 
