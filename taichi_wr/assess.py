@@ -299,8 +299,10 @@ def assess_run(timeseries: dict, summary: dict | None = None, series: dict | Non
                 "Q_max_N": _finite(q[side].max()),
             }
             if section is not None:
-                w["Y_qst_N"] = quasi_static(s_ws, y[side], section)
-                w["Q_qst_N"] = quasi_static(s_ws, q[side], section)
+                in_curve = bool(np.any((s_ws >= section[0]) & (s_ws <= section[1])))
+                # a run that does not reach the curve: the quasi-static checks are "not evaluated"
+                w["Y_qst_N"] = quasi_static(s_ws, y[side], section) if in_curve else None
+                w["Q_qst_N"] = quasi_static(s_ws, q[side], section) if in_curve else None
             wheels[name] = w
             if series is not None:
                 c_yq, _ = sliding_mean(s_ws, np.zeros_like(s_ws))

@@ -131,7 +131,7 @@ def assessment_inputs(scene: Scene, simulation, q0) -> dict:
 
     vp = simulation.vp[0]
     offsets = list(body_station_offsets(float(vp[VP.P_LC]), float(vp[VP.P_LW])))[3:7]
-    lengths = simulation.route.config.segment_lengths()
+    lengths = simulation.route.config.segment_lengths
     arc = [float(lengths[0] + lengths[1]), float(lengths[0] + lengths[1] + lengths[2])]
     # The flange face: the steepest wheel slope toward the rail's gauge side (tan delta < 0 on the
     # left wheel, > 0 on the right in the model's wheel tables; the flange back has the other sign).

@@ -107,14 +107,17 @@ def test_irregularities_table_in_a_scene_is_strict(tmp_path):
 
 
 def test_dynamics_run_with_irregularities_records_seed_and_assessment(tmp_path, capsys):
-    """The R400 scene for 3 m with a German low-interference irregularity (seed 7): summary.json
+    """The R400 scene for 3 m with a German low-interference irregularity (seed 7, faded in from the
+    leading wheelset's start at 20 m over 4 m: a start on displaced rails would hit them; see
+    docs/irregularities.md): summary.json
     keeps its keys and adds "irregularities" (with the seed) and "assessment" (as taichi-wr assess
     on the run folder gives it); the irregularity and assessment plots are written."""
     out = tmp_path / "out"
     code = main(["run", str(ROOT / "scenes" / "crh2_r400_v100.toml"), "--out", str(out), "--quiet",
                  "-o", "simulation.distance_m=3.0", "-o", "contact.n_points=400",
                  "-o", "simulation.compare_single_point=false", "-o", "irregularities.source=german-low",
-                 "-o", "irregularities.seed=7"])
+                 "-o", "irregularities.seed=7", "-o", "irregularities.fade_start_m=20",
+                 "-o", "irregularities.fade_in_m=4"])
     captured = capsys.readouterr()
     assert code == 0, captured.err
     summary = json.loads((out / "summary.json").read_text())
@@ -122,7 +125,7 @@ def test_dynamics_run_with_irregularities_records_seed_and_assessment(tmp_path, 
         assert key in summary, key
     irr = summary["irregularities"]
     assert irr["source"] == "german-low" and irr["seed"] == 7 and irr["seeds"] == [7]
-    assert 1.0 < irr["vertical_rms_mm"] < 5.0
+    assert 0.1 < irr["vertical_rms_mm"] < 5.0  # over the 24 m table of this short run
     assessment = summary["assessment"]
     assert assessment["evaluated"] is True and assessment["checks"]
     assert Path(summary["files"]["irregularity_png"]).is_file()
