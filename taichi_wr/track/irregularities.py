@@ -564,7 +564,10 @@ def plot_irregularity(irregularity: Irregularity, path, config: IrregularityConf
         if config is not None and config.source in SPECTRA:
             lo, hi = config.band_rad_per_m
             w = np.geomspace(lo, hi, 200)
-            ax.loglog(w, psd(config.source, name, w) * config.scale**2, "k--", lw=1, label=f"target {config.source}")
+            target = psd(config.source, name, w) * config.scale**2
+            ax.loglog(w, target, "k--", lw=1, label=f"target {config.source}")
+            if target.max() > 0:  # the sample's leakage outside the band would stretch the axis
+                ax.set_ylim(target.min() * 1e-2, target.max() * 10.0)
             ax.axvspan(omega[sel].min(), lo, color="0.9")
             ax.axvspan(hi, omega[sel].max(), color="0.9")
         ax.set_xlabel("Omega [rad/m]")
