@@ -291,3 +291,24 @@ def test_missing_and_binary_files(tmp_path):
     p.write_bytes(b"\xff\xfe\x00garbage")
     with pytest.raises(ConfigError, match="UTF-8"):
         read_irregularity_file(p)
+
+
+def test_fade_start_and_scale():
+    """fade_start_m: zero before it, the half-cosine fade over fade_in_m after it (derivatives the
+    derivative of the faded sample); scale multiplies table and slopes."""
+    base = dict(source="german-low", seed=3, ds_m=0.05)
+    c = IrregularityConfig(fade_start_m=20.0, fade_in_m=10.0, **base)
+    s, ch, dch = generate_channels(c, 60.0)
+    _, raw, _ = generate_channels(IrregularityConfig(**base), 60.0)
+    assert np.all(ch[s < 20.0] == 0.0) and np.all(dch[s < 20.0] == 0.0)
+    np.testing.assert_allclose(ch[s >= 30.0], raw[s >= 30.0], rtol=0, atol=0)
+    mid = np.argmin(np.abs(s - 25.0))
+    np.testing.assert_allclose(ch[mid], 0.5 * raw[mid], rtol=1e-12)  # half way up the ramp
+    fd = np.gradient(ch, 0.05, axis=0)  # central differences: O(ds^2) of the 1 m waves' curvature
+    np.testing.assert_allclose(dch[1:-1], fd[1:-1], atol=0.02 * np.abs(dch).max())
+    step = generate_channels(IrregularityConfig(fade_start_m=20.0, **base), 60.0)[1]
+    assert np.all(step[s < 20.0] == 0.0) and np.array_equal(step[s >= 20.0], raw[s >= 20.0])
+    half = build_irregularity(IrregularityConfig(scale=0.5, **base), 60.0)
+    full = build_irregularity(IrregularityConfig(**base), 60.0)
+    np.testing.assert_allclose(half.table, 0.5 * full.table, rtol=1e-15)
+    np.testing.assert_allclose(half.table_ds, 0.5 * full.table_ds, rtol=1e-15)
