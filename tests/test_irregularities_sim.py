@@ -173,7 +173,7 @@ def test_sinusoidal_alignment_gives_the_linear_kinematic_response():
 
     Measured: least squares of each wheelset's y(s) on sin/cos at Omega and at k plus a constant
     (s the wheelset's own station), and of dz(s) on sin/cos at 2 pi / 40 m plus a constant, after
-    the first 5 m (SETTLE_M). Measured gains -0.2984..-0.2987 against -0.2975 (0.4 %), phase
+    the first 5 m (SETTLE_M). Measured gains -0.2981..-0.2987 against -0.2975 (0.4 %), phase
     (cos/sin) 1.1-1.6 %.
     Tolerance 2 % of the forced amplitude: creep and inertia terms (~1e-3, as in the Klingel test)
     and the linear interpolation of the table (1 - cos(pi / 160) ~ 2e-4). A wheelset that followed
