@@ -82,8 +82,10 @@ def build_simulation(scene: Scene, *, single_point: bool | None = None, compare:
     model, _ = build_model(scene)
     route = Route(scene.route)
     start = sim.start_m if sim.start_m > 0 else None
+    track = scene.flexible_track if sim.track == "flexible" else None
     simulation = Simulation(model, vehicle_from_scene(scene), route, speeds=sim.speed_kmh / 3.6, distance=sim.distance_m,
-                            start=start, contact=contact_parameters(scene), options=options, n_worlds=len(methods))
+                            start=start, contact=contact_parameters(scene), options=options, n_worlds=len(methods),
+                            track=track)
     return simulation, methods
 
 
@@ -131,6 +133,7 @@ def run_dynamics(scene: Scene, *, out_dir=None, single_point: bool | None = None
         "distance_m": float(result.world[0, 1] - simulation.start),
         "speed_kmh": scene.simulation.speed_kmh,
         "dt_s": scene.simulation.dt_s,
+        "track": scene.simulation.track,
         "worlds_in_launch": len(methods),
         "spin_radius_m": simulation.spin_radius,
         "static_wheel_load_N": q0.tolist(),

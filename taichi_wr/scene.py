@@ -168,7 +168,8 @@ class SimulationConfig:
         compare_single_point: also run the single-point method in the same launch, as a second
             world, for the side-by-side plots (true; ignored when single_point is true).
         derail_lift_mm: a wheel lifted more than this above its rail counts as derailed (5 mm).
-        track: "rigid" (the flexible Zhai track is not available yet).
+        track: "rigid" (default) or "flexible": Zhai's ballasted track stepped in the same kernel
+            (docs/track.md), its parameters from the ``[flexible_track]`` table.
     """
 
     speed_kmh: float = 100.0
@@ -201,6 +202,16 @@ def _route_config_type():
     from taichi_wr.track.route import RouteConfig  # noqa: PLC0415 - keeps scene import light
 
     return RouteConfig
+
+
+def _flexible_track_type():
+    from taichi_wr.track.flexible import TrackParameters  # noqa: PLC0415 - keeps scene import light
+
+    return TrackParameters
+
+
+#: Tables whose dataclass is imported on use (section -> loader).
+_LAZY_TYPES = {"route": _route_config_type, "flexible_track": _flexible_track_type}
 
 
 @dataclass(frozen=True)
@@ -250,6 +261,9 @@ class Scene:
     simulation: SimulationConfig = field(default_factory=SimulationConfig)
     vehicle: VehicleConfig = field(default_factory=VehicleConfig)
     route: typing.Any = field(default_factory=lambda: _route_config_type()())
+    #: ``[flexible_track]``: taichi_wr.track.flexible.TrackParameters overrides (SI units, strict
+    #: keys), used when ``[simulation] track = "flexible"``. (``[track]`` is the wheelset/rail layout.)
+    flexible_track: typing.Any = field(default_factory=lambda: _flexible_track_type()())
     path: str = ""
 
     def resolve(self, relative: str) -> Path:
@@ -274,12 +288,13 @@ _SECTION_TYPES = {
     "simulation": SimulationConfig,
     "vehicle": VehicleConfig,
     "route": None,  # taichi_wr.track.route.RouteConfig (imported on use)
+    "flexible_track": None,  # taichi_wr.track.flexible.TrackParameters (imported on use)
 }
 _CHOICES = {
     ("job", "kind"): ("geometry", "conicity", "dynamics"),
     ("contact", "rolling_curvature"): ("r/cos", "r"),
     ("contact", "normal_law"): ("hertz", "g-worn", "g-conical"),
-    ("simulation", "track"): ("rigid",),
+    ("simulation", "track"): ("rigid", "flexible"),
     ("vehicle", "preset"): ("crh2",),
     ("route", "direction"): ("left", "right"),
     ("job", "arch"): ("cpu", "cuda"),
@@ -330,7 +345,7 @@ def _check_value(where: str, section: str, key: str, value, default):
 
 
 def _build_section(where: str, section: str, table) -> object:
-    cls = _SECTION_TYPES[section] or _route_config_type()
+    cls = _SECTION_TYPES[section] or _LAZY_TYPES[section]()
     if not isinstance(table, dict):
         raise ConfigError(f"{where}: [{section}] must be a table, got {table!r}")
     defaults = cls()

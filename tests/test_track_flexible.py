@@ -24,6 +24,9 @@ _TWIN_RTOL = 1e-10
 _WINKLER_MM = 0.86
 
 SMALL = F.TrackParameters(section_length=12.0, n_vertical=20, n_lateral=16, n_torsion=30)
+#: The groundwork's single 60 m section per car (100/100/150 modes): the layout and Winkler checks
+#: below pin its numbers (the default is now one 12 m section per bogie, docs/track.md).
+LONG = F.TrackParameters(section_length=60.0, n_vertical=100, n_lateral=100, n_torsion=150, n_sections=1)
 
 
 def _kernels():
@@ -77,6 +80,7 @@ def _blocks(layout):
         ("section_length", 60.1, "track.section_length"),
         ("roll_pivot_depth", 0.2, "track.roll_pivot_depth"),
         ("shear_c", float("nan"), "track.shear_c"),
+        ("n_sections", 3, "track.n_sections"),
     ],
 )
 def test_parameters_are_validated(field, value, match):
@@ -85,7 +89,7 @@ def test_parameters_are_validated(field, value, match):
 
 
 def test_pack_and_layout():
-    p = F.TrackParameters()
+    p = LONG
     tp = F.pack_track([p, replace(p, pad_kv=8e7)])
     assert tp.shape == (2, F.N_TRACK_PARAMS)
     assert tp[1, F.T_KPV] == 8e7 and tp[0, F.T_PAD_DEPTH] == pytest.approx(0.086)
@@ -220,7 +224,7 @@ def test_stiffness_and_damping_are_symmetric():
 
 @pytest.mark.parametrize("shift", [0.0, 0.3])  # load over a sleeper, mid-bay
 def test_static_deflection_close_to_winkler(shift):
-    p = F.TrackParameters()
+    p = LONG
     loads = _wheelset_loads(p)
     q = R.static_solution(p, loads, shift)
     tp = F.pack_track(p)

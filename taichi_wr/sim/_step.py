@@ -9,6 +9,10 @@ For each world (vehicle) in parallel, K steps run serially inside one kernel lau
 4. the vehicle's accelerations (``vehicle._kernels.vehicle_accelerations_ti``);
 5. Zhai's explicit two-step update of the 38 DOFs (``sim._kernels.zhai_update``; psi = phi = 0 on a
    world's first step, the documented start);
+
+on a flexible track (``sim._track_coupling``) the rail states under the wheels come from the track
+state before step 2, the contact forces load the track after it (its accelerations), and the
+track state takes the same Zhai update in step 5;
 6. every ``log_every`` steps one row of the log buffer (layout LOG_* in :mod:`taichi_wr.sim.layout`).
 
 A world whose status is not OK, or that reached its end distance, is not stepped any more (its
@@ -24,6 +28,7 @@ import taichi as ti
 from taichi_wr.forces._kernels import unpack_parameters, wheelset_forces
 from taichi_wr.geometry._kernels import ContactTables
 from taichi_wr.sim._kernels import zhai_update
+from taichi_wr.sim._track_coupling import SimTrack, flexible_on, rail_states_from_track, track_rhs, track_update
 from taichi_wr.sim.layout import (
     LOG_BODY,
     LOG_CONTACT,
@@ -107,7 +112,8 @@ SimState = ti.types.argpack(q=_ND2, qd=_ND2, qdd=_ND2, qdd_prev=_ND2, world=_ND2
 
 #: Scratch and outputs of the last step: the contact window state (4W, 2, WIN_NCOL) and gap buffer
 #: (4W, 2, n) of every wheel (geometry._kernels.wheel_contacts_window), body track data (W, 7, 4), wheelset loads (W, 4, 3) force
-#: and moment, rail states (R, 2, 6) (zeros on a rigid track), contacts (4W, 2, C, C_NCOL_FORCES),
+#: and moment, rail states (R, 2, 6) (R = 1 zeros on a rigid track; R = 4W from the track state on a
+#: flexible one), contacts (4W, 2, C, C_NCOL_FORCES),
 #: per-side (4W, 2, S_NCOL) and per-wheel (4W, 2, W_NCOL) results, and the log buffer
 #: (W, rows per launch, LOG_NCOL).
 SimWork = ti.types.argpack(
@@ -182,8 +188,10 @@ def write_log_row(state: ti.template(), work: ti.template(), w: ti.i32, row: ti.
 
 
 @ti.func
-def accelerations(cm: ti.template(), model: ti.template(), state: ti.template(), work: ti.template(), w: ti.i32, ctl: ti.template()):
-    """Contacts, forces and the vehicle's accelerations (state.qdd[w]) at world w's current state.
+def accelerations(cm: ti.template(), model: ti.template(), state: ti.template(), work: ti.template(), w: ti.i32,
+                  ctl: ti.template(), track: ti.template()):
+    """Contacts, forces and the vehicle's accelerations (state.qdd[w]) at world w's current state;
+    on a flexible track also the rail states under the wheels and the track's accelerations.
 
     Returns (derailed 0/1, wheelset, side) of the first derailment found.
     """
@@ -195,6 +203,9 @@ def accelerations(cm: ti.template(), model: ti.template(), state: ti.template(),
         sample = route_sample(model.route_table, ctl.route_ds, s + body_station_ti(model.vehicle_par, v, body))
         for j in ti.static(range(4)):
             work.body_track[w, body, j] = sample[j]
+    flexible = flexible_on(track)
+    if flexible:
+        rail_states_from_track(track, model.vehicle_par, state.q, work.rail_state, w)
     n_rail = work.rail_state.shape[0]
     spin = speed / state.world[w, WORLD_SPIN_RADIUS]
     derailed = 0
@@ -218,16 +229,19 @@ def accelerations(cm: ti.template(), model: ti.template(), state: ti.template(),
             derailed = 1
             d_ws = a
             d_side = side
+    if flexible:
+        track_rhs(cm, track, model.vehicle_par, state.q, work, w, s)
     vehicle_accelerations_ti(model.vehicle_par, state.q, state.qd, work.load_force, work.load_moment, work.body_track,
                              speed, w, state.qdd)
     return derailed, d_ws, d_side
 
 
 @ti.func
-def step_world(cm: ti.template(), model: ti.template(), state: ti.template(), work: ti.template(), w: ti.i32, ctl: ti.template()):
+def step_world(cm: ti.template(), model: ti.template(), state: ti.template(), work: ti.template(), w: ti.i32,
+               ctl: ti.template(), track: ti.template()):
     """One time step of world w (no-op when it is stopped or at its end)."""
     if state.world[w, WORLD_STATUS] == _OK and state.world[w, WORLD_DISTANCE] < state.world[w, WORLD_END]:
-        derailed, d_ws, d_side = accelerations(cm, model, state, work, w, ctl)
+        derailed, d_ws, d_side = accelerations(cm, model, state, work, w, ctl, track)
         first = state.world[w, WORLD_STEPS] == 0.0
         psi = ctl.psi
         phi = ctl.phi
@@ -246,8 +260,13 @@ def step_world(cm: ti.template(), model: ti.template(), state: ti.template(), wo
             state.qdd_prev[w, i] = a_now
             if not (ti.abs(x) < 1e3 and ti.abs(v) < 1e4):  # catches NaN/inf as well as a blow-up
                 finite = 0
+        s_before = state.world[w, WORLD_DISTANCE]
         state.world[w, WORLD_TIME] += ctl.dt
         state.world[w, WORLD_DISTANCE] += state.world[w, WORLD_SPEED] * ctl.dt
+        if flexible_on(track):
+            if track_update(track, model.vehicle_par, w, state.q.shape[0], ctl.dt, psi, phi, first, s_before,
+                            state.world[w, WORLD_DISTANCE]) == 0:
+                finite = 0
         state.world[w, WORLD_STEPS] += 1.0
         if derailed == 1:
             state.world[w, WORLD_STATUS] = ti.cast(_DERAILED, ti.f64)
@@ -271,6 +290,7 @@ def kernel_simulate(
     state: SimState,
     # Data out
     work: SimWork,
+    track: SimTrack,
 ):
     """K = ctl.n_steps steps of every world; a log row after every ctl.log_every-th step of a world
     (rows counted per launch in world[w, WORLD_ROWS], from 0 at each launch). block_dim=1: one world
@@ -280,7 +300,7 @@ def kernel_simulate(
         state.world[w, WORLD_ROWS] = 0.0
         for _ in range(ctl.n_steps):
             before = state.world[w, WORLD_STEPS]
-            step_world(cm, model, state, work, w, ctl)
+            step_world(cm, model, state, work, w, ctl, track)
             stepped = state.world[w, WORLD_STEPS] > before
             if stepped and ti.cast(state.world[w, WORLD_STEPS], ti.i64) % ctl.log_every == 0:
                 row = ti.cast(state.world[w, WORLD_ROWS], ti.i32)
@@ -299,8 +319,10 @@ def kernel_accelerations(
     state: SimState,
     # Data out
     work: SimWork,
+    track: SimTrack,
 ):
-    """The right-hand side only (contacts, forces, state.qdd) of every world, without a step:
-    what the tests compare with the NumPy reference of each right-hand side."""
+    """The right-hand side only (contacts, forces, state.qdd; on a flexible track also the rail
+    states, the loads on the rails and track.ta) of every world, without a step: what the tests
+    compare with the NumPy reference of each right-hand side."""
     for w in range(state.q.shape[0]):
-        accelerations(cm, model, state, work, w, ctl)
+        accelerations(cm, model, state, work, w, ctl, track)

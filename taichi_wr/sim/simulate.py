@@ -9,7 +9,10 @@ Starting state: every world at rest relative to its track frame at station ``sta
 wheelsets centred (y = roll = yaw = 0) and lowered onto the rails until the vertical wheel-rail
 forces carry the static wheel loads (Newton on the forces-at-a-pose call), the frames and carbody
 lowered by the same mean amount so that the suspension keeps its static deflection. On tangent
-track this is the vehicle's static equilibrium (tests/test_sim.py checks the wheel loads).
+track this is the vehicle's static equilibrium (tests/test_sim.py checks the wheel loads). On a
+flexible track (``track=TrackParameters(...)``) the track starts in its static deflection under
+those contact loads (minus the contact forces, their moments about the rails' roll pivots) and the
+vehicle is lowered by the rails' mean deflection under each wheelset (docs/track.md "Coupling").
 """
 
 from __future__ import annotations
@@ -150,11 +153,20 @@ class Simulation:
         start: carbody-centre station at the start [m]; None puts the last wheelset at s = 0.
         contact: :class:`ContactParameters`; options: :class:`SimulationOptions`.
         n_worlds: W.
+        track: None (rigid track) or :class:`taichi_wr.track.flexible.TrackParameters` (the
+            flexible Zhai track, n_sections moving sections per world, stepped in the same launch).
     """
 
     def __init__(self, contact_model, vehicles, route: Route, *, speeds, distance: float, start: float | None = None,
-                 contact: ContactParameters | None = None, options: SimulationOptions | None = None, n_worlds: int = 1):
+                 contact: ContactParameters | None = None, options: SimulationOptions | None = None, n_worlds: int = 1,
+                 track=None):
         self.options = options or SimulationOptions()
+        if track is not None:
+            from taichi_wr.track.flexible import TrackParameters  # noqa: PLC0415
+
+            if not isinstance(track, TrackParameters):
+                raise ConfigError(f"track: expected None (rigid) or a TrackParameters, got {type(track).__name__}")
+        self.track = track
         self.contact = contact or ContactParameters()
         if not (isinstance(n_worlds, int) and n_worlds >= 1):
             raise ConfigError(f"n_worlds: expected a positive integer, got {n_worlds!r}")
@@ -229,7 +241,7 @@ class Simulation:
             "body_track": nd(W, D.N_BODIES, 4),
             "load_force": nd(W, 4, 3),
             "load_moment": nd(W, 4, 3),
-            "rail_state": nd(1, 2, RAIL_STATE_NCOL),
+            "rail_state": nd(1 if self.track is None else 4 * W, 2, RAIL_STATE_NCOL),
             "contact_out": nd(4 * W, 2, MAX_CONTACTS, C_NCOL_FORCES),
             "side_out": nd(4 * W, 2, S_NCOL),
             "wheel_out": nd(4 * W, 2, W_NCOL),
@@ -237,6 +249,16 @@ class Simulation:
         }
         self._state = _step.SimState(q=self.q, qd=self.qd, qdd=self.qdd, qdd_prev=self.qdd_prev, world=self.world)
         self._work = _step.SimWork(**self._work_arrays)
+        if self.track is None:  # (1, 1) dummies: the kernel's flexible_on() is false
+            self._track_arrays = {"track_par": nd(1, 1), "tx": nd(1, 1), "tv": nd(1, 1), "ta": nd(1, 1),
+                                  "ta_prev": nd(1, 1), "track_loads": nd(1, 1, 1, 1)}
+        else:
+            from taichi_wr.track.flexible import LOAD_NCOL, pack_track  # noqa: PLC0415
+
+            rows, n = W * self.track.n_sections, self.track.layout.n_dof
+            self._track_arrays = {"track_par": up(pack_track(self.track)), "tx": nd(rows, n), "tv": nd(rows, n),
+                                  "ta": nd(rows, n), "ta_prev": nd(rows, n), "track_loads": nd(rows, 4, 2, LOAD_NCOL)}
+        self._track = _step.SimTrack(**self._track_arrays)
         self._ctl = {}
 
     def control(self, n_steps: int):
@@ -248,18 +270,21 @@ class Simulation:
         return self._ctl[n_steps]
 
     def initial_state(self) -> tuple[np.ndarray, np.ndarray]:
-        """(q (W, 38), qd (W, 38)): at rest, wheelsets on their rails under the static loads."""
+        """(q (W, 38), qd (W, 38)): at rest, wheelsets on their rails under the static loads
+        (on a flexible track: on the statically deflected rails, :meth:`initial_track_state`)."""
         W = self.n_worlds
         q = np.zeros((W, D.N_DOF))
         qd = np.zeros((W, D.N_DOF))
         loads = np.atleast_2d(static_wheel_loads(self.vp))  # (V, 4) [N] per wheelset
+        self._settled = {}  # w -> the wheelset heights on rigid rails (initial_track_state uses them)
         settled = {}  # worlds with the same loads, speed and method settle alike
         for w in range(W):
             target = loads[w % loads.shape[0]]
             key = (tuple(target), float(self.speeds[w]), self.single_point[w % len(self.single_point)])
             if key not in settled:
                 settled[key] = self._settle(target, w)
-            dz = settled[key]
+            self._settled[w] = settled[key]
+            dz = settled[key] if self.track is None else self._settle_on_track(w, target, settled[key])[0]
             for a in range(4):
                 q[w, D.WHEELSET_BASE[a] + 2] = dz[a]
             mean = float(np.mean(dz))
@@ -267,40 +292,121 @@ class Simulation:
                 q[w, base + 2] = mean
         return q, qd
 
-    def _settle(self, target: np.ndarray, w: int) -> np.ndarray:
-        """Wheelset heights dz (4,) [m] at y = roll = yaw = 0 whose vertical contact force is ``target``."""
+    def initial_track_state(self) -> np.ndarray:
+        """Track displacements (W n_sections, N_TRACK) at the start: the static deflection under the
+        settled wheels' contact loads (zeros (1, 1) on the rigid track)."""
+        if self.track is None:
+            return np.zeros((1, 1))
+        if len(getattr(self, "_settled", {})) != self.n_worlds:
+            self.initial_state()
+        loads = np.atleast_2d(static_wheel_loads(self.vp))
+        return np.concatenate([self._settle_on_track(w, loads[w % loads.shape[0]], self._settled[w])[1]
+                               for w in range(self.n_worlds)])
+
+    def _settle_on_track(self, w: int, target: np.ndarray, dz_rigid: np.ndarray):
+        """(wheelset heights dz (4,), track state (n_sections, N)) of world w at rest on the flexible
+        track: fixed-point iteration of (static track deflection under the contact loads) and (the
+        wheelset heights whose vertical contact forces are ``target`` on rails so deflected), from
+        the rigid-rail heights dz_rigid; the loads are fixed, so it converges in a few rounds."""
+        from taichi_wr.sim import track_coupling as TC  # noqa: PLC0415
+        from taichi_wr.track import reference as TR  # noqa: PLC0415
+        from taichi_wr.track.flexible import pack_track  # noqa: PLC0415
+
+        single = self.single_point[w % len(self.single_point)]
+        key = (w % self.vp.shape[0], single, float(self.speeds[w]), tuple(target))
+        cache = self.__dict__.setdefault("_track_settle_cache", {})
+        if key in cache:
+            return cache[key]
+        p = self.track
+        tp = pack_track(p)
+        lc, lw = float(self.vp[w % self.vp.shape[0], VP.P_LC]), float(self.vp[w % self.vp.shape[0], VP.P_LW])
+        xw = TC.wheelset_section_x(p, lc, lw)
+        shifts, _ = TC.section_shifts(p, self.start, lc)
+        sec = TC.wheelset_section(p.n_sections)
+        motion = np.zeros((4, MOT_NCOL))
+        motion[:, MOT_SPEED] = self.speeds[w]
+        motion[:, MOT_SPIN] = self.speeds[w] / self.spin_radius
+        dz, rails = dz_rigid, np.zeros((4, 2, 6))
+        x = np.zeros((p.n_sections, p.layout.n_dof))
+        for _ in range(20):
+            pose = np.zeros((4, 4))
+            pose[:, 1] = dz
+            res = forces_at_pose(self.model, pose, motion, rails, params=self.contact,
+                                 normal_law=self.options.normal_law, single_point=single)
+            wheel = TC.rail_loads_numpy(self.model.rail_grid, res.contact, res.n_contacts, rails, xw)
+            loads = TC.section_loads(p, wheel)
+            for j in range(p.n_sections):
+                x[j] = TR.static_solution(p, loads[j], float(shifts[j]), matrices=self._track_matrices(float(shifts[j])))
+            for a in range(4):
+                rails[a] = TR.rail_state_at(tp, x[sec[a]:sec[a] + 1], np.zeros((1, x.shape[1])),
+                                            np.full((1, 4), xw[a]))[0, 0]
+            new = self._settle(target, w, rails)
+            if np.abs(new - dz).max() < 1e-10:
+                dz = new
+                break
+            dz = new
+        else:
+            raise ConfigError("initial state: the wheelsets could not be settled on the flexible track")
+        cache[key] = (dz, x.copy())
+        return cache[key]
+
+    def _track_matrices(self, shift: float):
+        from taichi_wr.track import reference as TR  # noqa: PLC0415
+
+        cache = self.__dict__.setdefault("_matrix_cache", {})
+        if shift not in cache:
+            cache[shift] = TR.track_matrices(self.track, shift)
+        return cache[shift]
+
+    def _settle(self, target: np.ndarray, w: int, rails: np.ndarray | None = None) -> np.ndarray:
+        """Wheelset heights dz (4,) [m] at y = roll = yaw = 0 whose vertical contact force is ``target``
+        (on rails in the states ``rails`` (4, 2, 6), default rigid)."""
         nb = 4
         model = self.model
+        touch = self._touch_dz + (0.0 if rails is None else rails[:, :, 1].mean(axis=1))
         if model.wheel.shape[0] > 1:
             raise ConfigError("per-wheelset profile sets: the settling of the initial state needs P = 1 (not yet)")
         motion = np.zeros((nb, MOT_NCOL))
         motion[:, MOT_SPEED] = self.speeds[w]
         motion[:, MOT_SPIN] = self.speeds[w] / self.spin_radius
-        dz = np.full(nb, self._touch_dz - 5e-5)
+        dz = touch - 5e-5
         law = self.options.normal_law
         for _ in range(60):
             pose = np.zeros((nb, 4))
             pose[:, 1] = dz
-            res = forces_at_pose(model, pose, motion, params=self.contact, normal_law=law,
+            res = forces_at_pose(model, pose, motion, rails, params=self.contact, normal_law=law,
                                  single_point=self.single_point[w % len(self.single_point)])
             fz = res.wheelset[:, 2]
             # N ~ delta^1.5: dN/d(-dz) = 1.5 N / delta; start from a guess when out of contact.
             err = fz - target
             if np.all(np.abs(err) <= 1e-9 * target):
                 break
-            pen = np.maximum(self._touch_dz - dz, 1e-7)
+            pen = np.maximum(touch - dz, 1e-7)
             slope = np.where(fz > 0, 1.5 * np.maximum(fz, 1.0) / pen, 1e9)
             dz = dz + np.clip(err / slope, -2e-5, 2e-5)
         else:
             raise ConfigError("initial state: the wheelsets could not be settled on the rails (check the profiles)")
         return dz
 
-    def reset(self, q: np.ndarray | None = None, qd: np.ndarray | None = None) -> None:
-        """Put every world at its start (the static state unless q, qd are given)."""
+    def reset(self, q: np.ndarray | None = None, qd: np.ndarray | None = None, track_x: np.ndarray | None = None,
+              track_v: np.ndarray | None = None) -> None:
+        """Put every world at its start (the static state unless q, qd are given); on a flexible
+        track the track state too (track_x, track_v (W n_sections, N_TRACK); default the static
+        deflection at rest)."""
         if q is None or qd is None:
             q0, qd0 = self.initial_state()
             q = q0 if q is None else q
             qd = qd0 if qd is None else qd
+        if self.track is not None:
+            tx = self._track_arrays["tx"]
+            x0 = self.initial_track_state() if track_x is None else np.asarray(track_x, dtype=np.float64)
+            v0 = np.zeros(tx.shape) if track_v is None else np.asarray(track_v, dtype=np.float64)
+            if x0.shape != tuple(tx.shape) or v0.shape != tuple(tx.shape):
+                raise ConfigError(f"track state: expected shape {tuple(tx.shape)}, got {x0.shape} and {v0.shape}")
+            tx.from_numpy(np.ascontiguousarray(x0))
+            self._track_arrays["tv"].from_numpy(np.ascontiguousarray(v0))
+            for name in ("ta", "ta_prev"):
+                self._track_arrays[name].from_numpy(np.zeros(tx.shape))
         self.q.from_numpy(np.ascontiguousarray(q, dtype=np.float64))
         self.qd.from_numpy(np.ascontiguousarray(qd, dtype=np.float64))
         zeros = np.zeros((self.n_worlds, D.N_DOF))
@@ -323,7 +429,8 @@ class Simulation:
     # -- stepping -------------------------------------------------------------------------------------
     def launch(self, n_steps: int) -> np.ndarray:
         """Run n_steps in one kernel launch; returns this launch's log rows (W, rows, LOG_NCOL)."""
-        self._step.kernel_simulate(self.device.pack, self._model, self.control(n_steps), self._state, self._work)
+        self._step.kernel_simulate(self.device.pack, self._model, self.control(n_steps), self._state, self._work,
+                                   self._track)
         world = self._world_host = self.world.to_numpy()
         counts = world[:, L.WORLD_ROWS].astype(np.int64)
         rows = int(counts.max()) if len(world) else 0
@@ -334,8 +441,18 @@ class Simulation:
 
     def accelerations(self) -> np.ndarray:
         """The right-hand side at the current state (W, 38), without stepping (for tests)."""
-        self._step.kernel_accelerations(self.device.pack, self._model, self.control(1), self._state, self._work)
+        self._step.kernel_accelerations(self.device.pack, self._model, self.control(1), self._state, self._work,
+                                        self._track)
         return self.qdd.to_numpy()
+
+    def track_state(self) -> dict:
+        """Host copies of the track arrays (tx, tv, ta, ta_prev (T, N_TRACK), track_loads (T, 4, 2, 4))
+        and the rail states under the wheels (4W, 2, 6); empty on the rigid track."""
+        if self.track is None:
+            return {}
+        out = {name: arr.to_numpy() for name, arr in self._track_arrays.items() if name != "track_par"}
+        out["rail_state"] = self._work_arrays["rail_state"].to_numpy()
+        return out
 
     def finished(self) -> bool:
         """Whether every world has reached its end or stopped (from the record of the last launch)."""

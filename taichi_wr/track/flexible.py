@@ -60,9 +60,10 @@ from taichi_wr.layout import RAIL_ROLL_DEPTH
     T_MB, T_KF, T_CF, T_KW, T_CW,  # ballast block mass, subgrade, shear to the neighbouring blocks
     T_NORM_B, T_NORM_T,  # mode normalisation sqrt(2/(m_r L)), sqrt(2/(rho I0 L))
     T_WAVE, T_C_V, T_C_L, T_C_T,  # pi/L; sqrt(EI_v/m_r), sqrt(EI_l/m_r) [m^2/s], sqrt(GK/rho I0) [m/s]
-) = range(37)  # fmt: skip
+    T_CREEP_RATE,  # factor of the rail velocities in the contact's creepages (coupling only)
+) = range(38)  # fmt: skip
 #: Number of columns of the packed track table.
-N_TRACK_PARAMS = 37
+N_TRACK_PARAMS = 38
 
 #: Mode families (the order of the blocks of one rail).
 FAMILY_VERTICAL, FAMILY_LATERAL, FAMILY_TORSION = range(3)
@@ -87,6 +88,10 @@ class TrackParameters:
         n_vertical, n_lateral, n_torsion: rail modes per family (the rule NM = L / l_s of
             physics_reference 3.3: the shortest mode's half-wavelength is one sleeper bay).
         section_length: L [m] of the moving section, a multiple of the sleeper spacing.
+        n_sections: moving sections per car in the time loop: 1 (one section centred on the carbody
+            under all four wheelsets) or 2 (one per bogie, centred on it, under its two wheelsets;
+            the rail between the bogies is not modelled: the deflection decays over ~1 m, the
+            bogies are 17.5 m apart). Only the coupling (taichi_wr.sim) reads it.
         sleeper_spacing: l_s [m]; NS = L / l_s sleeper slots.
         rail_modulus, rail_mass, rail_iy, rail_iz, rail_torsion_stiffness, rail_density,
             rail_polar_inertia: E [Pa], m_r [kg/m], I_y (vertical bending), I_z (lateral bending)
@@ -106,15 +111,25 @@ class TrackParameters:
         ballast_mass: one ballast block (one per rail seat) [kg].
         subgrade_k, subgrade_c: under each ballast block.
         shear_k, shear_c: shear coupling of a ballast block to each neighbour under the same rail.
+        creep_rail_velocity: factor in [0, 1] of the rail's velocities (lateral, vertical, roll
+            rate) in the contact's creepages (coupling only; the rail displacements always enter
+            the contact geometry). 0 (default): neglected, because with them a creep force is a
+            damper f22 / V between the wheel and the rail's local modal mass (~ m_r l_s = 36 kg),
+            and the explicit step needs f22 dt / (V m) < 1: 28 at 1 m/s, 1.0 at 100 km/h for
+            dt = 1e-4 s (docs/track.md "Coupling"); 1 with dt <~ 1e-5 s.
     """
 
-    # Layout: physics_reference 3.3 (NM = L / l_s, L = 60-120 m; 60 m keeps 20 m of rail beyond
-    # the outer axles of a car 20 m over its outer axles). Torsion: 1.5 L / l_s, because the roll
-    # under a point moment converges only like 1 / NT (a string, not a beam); docs/track.md.
-    n_vertical: int = 100
-    n_lateral: int = 100
-    n_torsion: int = 150
-    section_length: float = 60.0
+    # Layout: one 12 m section per bogie (docs/track.md "Sections and cost"): 4.75 m of rail beyond
+    # each outer axle of the bogie (the deflection decays as exp(-x / 0.87 m)); NM = L / l_s
+    # (physics_reference 3.3: the shortest mode's half-wavelength is one sleeper bay). Torsion:
+    # 1.5 L / l_s, because the roll under a point moment converges only like 1 / NT (a string, not a
+    # beam). The groundwork's single 60 m section (100/100/150 modes) is n_sections = 1 with those
+    # values; the convergence study of docs/track.md compares the two.
+    n_vertical: int = 20
+    n_lateral: int = 20
+    n_torsion: int = 30
+    section_length: float = 12.0
+    n_sections: int = 2
     sleeper_spacing: float = 0.60  # physics_reference 3.1 (S3)
     # 60 kg/m rail: physics_reference 3.1
     rail_modulus: float = 2.059e11  # S3, S4, S5
@@ -147,6 +162,8 @@ class TrackParameters:
     subgrade_c: float = 3.115e4  # S3
     shear_k: float = 7.8e7  # physics_reference 3.1: STD (Zhai 2004), not opened
     shear_c: float = 8.0e4  # physics_reference 3.1: STD (Zhai 2004), not opened
+    # Coupling
+    creep_rail_velocity: float = 0.0  # explicit stability at dt = 1e-4 s (see the docstring)
 
     def __post_init__(self):
         for f in fields(self):
@@ -173,6 +190,11 @@ class TrackParameters:
         for name in non_negative:
             if not getattr(self, name) >= 0:
                 raise ConfigError(f"track.{name}: expected a number >= 0, got {getattr(self, name)!r}")
+        if not 0.0 <= self.creep_rail_velocity <= 1.0:
+            raise ConfigError(f"track.creep_rail_velocity: expected a factor in [0, 1], got {self.creep_rail_velocity!r}")
+        if self.n_sections not in (1, 2):
+            raise ConfigError(f"track.n_sections: expected 1 (one section per car) or 2 (one per bogie), "
+                              f"got {self.n_sections!r}")
         ratio = self.section_length / self.sleeper_spacing
         if abs(ratio - round(ratio)) > 1e-9 * ratio or round(ratio) < 4:
             raise ConfigError(
@@ -323,6 +345,7 @@ def pack_track(params: Sequence[TrackParameters] | TrackParameters) -> np.ndarra
         row[T_C_V] = math.sqrt(row[T_EI_V] / p.rail_mass)
         row[T_C_L] = math.sqrt(row[T_EI_L] / p.rail_mass)
         row[T_C_T] = math.sqrt(p.rail_torsion_stiffness / row[T_RHO_I0])
+        row[T_CREEP_RATE] = p.creep_rail_velocity
         rows.append(row)
     return np.asarray(rows, dtype=np.float64)
 
