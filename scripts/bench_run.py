@@ -14,7 +14,11 @@ Prints, measured in this one run on this machine (compile excluded; the offline 
 * where the time goes: per step the contact search with eq 10-19 (multi - single point), the
   search for C1 (single point with the window) and the rest (mechanics, suspension, integrator,
   launch), from the run variants above;
-* fleet scaling: vehicle-seconds simulated per wall-clock second at W = 1, 8, 64 worlds in one launch.
+* fleet scaling: vehicle-seconds simulated per wall-clock second at W = 1, 8, 64 worlds in one launch;
+* the flexible track (issue 8): the same run on the rigid and the flexible track side by side (the
+  difference is the track's cost per step inside the fused loop), and the track alone
+  (``_flexible_kernels.time_per_step``, one section) for a range of modes and sleepers
+  (``--track-scaling``), against the goal of 300 m at 100 km/h faster than real time (< 10.8 s).
 """
 
 from __future__ import annotations
@@ -63,7 +67,13 @@ def main(argv=None) -> int:
     parser.add_argument("--fleet", default="1,8,64", help="world counts for the fleet scaling")
     parser.add_argument("--fleet-distance", type=float, default=5.0, help="run length [m] of the fleet runs")
     parser.add_argument("--skip-full", action="store_true", help="only the fleet scaling")
+    parser.add_argument("--skip-fleet", action="store_true", help="no fleet scaling")
+    parser.add_argument("--track", action="store_true", help="only the flexible-track rows")
     args = parser.parse_args(argv)
+    if args.track:
+        _runtime.init("cpu", offline_cache_dir=str(ROOT / ".ti_cache"))
+        track_rows(args)
+        return 0
     _runtime.init("cpu", offline_cache_dir=str(ROOT / ".ti_cache"))
     over = [f"simulation.distance_m={args.distance}"]
     rows = []
@@ -87,6 +97,9 @@ def main(argv=None) -> int:
         print(f"  contact window saving (every point - window, multi):    {per_step['multi-point, every point'] - per_step['multi-point, window']:7.1f}")
         print(f"  everything with C1 only (window): search for C1, mechanics, suspension, integrator, launch: "
               f"{per_step['single-point, window']:7.1f}")
+    track_rows(args)
+    if args.skip_fleet:
+        return 0
     print("\nfleet scaling (multi-point, window):")
     for w in (int(x) for x in args.fleet.split(",")):
         r = timed_run(args.scene, [f"simulation.distance_m={args.fleet_distance}"], single=False, worlds=w)
@@ -94,6 +107,33 @@ def main(argv=None) -> int:
         print(f"  W = {w:3d}: {r['wall']:7.2f} s wall for {r['sim_time']:.3f} s each -> {vps:7.2f} vehicle-seconds per wall second",
               flush=True)
     return 0
+
+
+def track_rows(args) -> None:
+    """Rigid vs flexible track, one world each (multi-point, window), and the track alone."""
+    from taichi_wr.track import _flexible_kernels as K  # noqa: PLC0415
+    from taichi_wr.track.flexible import TrackParameters  # noqa: PLC0415
+
+    print("\nflexible track (multi-point, window, one world):")
+    per = {}
+    for name in ("rigid", "flexible"):
+        over = [f"simulation.distance_m={args.distance}", f"simulation.track={name}"]
+        r = timed_run(args.scene, over, single=False)
+        per[name] = r["wall"] / r["steps"] * 1e6
+        print(f"  {name:<9} {args.distance:6.0f} m  {r['steps']:7d} steps  wall {r['wall']:7.2f} s  {per[name]:7.1f} us/step  "
+              f"{r['sim_time'] / r['wall']:6.2f}x real time  (300 m would take {per[name] * 1.08e5 / 1e6:5.1f} s; goal < 10.8 s)",
+              flush=True)
+    print(f"  track's share inside the fused loop: {per['flexible'] - per['rigid']:7.1f} us/step "
+          f"(contact + vehicle: {per['rigid']:.1f} us/step)")
+    print("\ntrack alone (one section, Zhai update, rail-state probes; us per step):")
+    base = TrackParameters()
+    for length, nv, nt in ((12.0, 20, 30), (12.0, 20, 20), (12.0, 20, 40), (18.0, 30, 45), (24.0, 40, 60), (30.0, 50, 75)):
+        p = TrackParameters(section_length=length, n_vertical=nv, n_lateral=nv, n_torsion=nt)
+        t = K.time_per_step(p, n_steps=2000) * 1e6
+        work = p.n_sleepers * (2 * nv + nt)
+        print(f"  L {length:4.0f} m  NS {p.n_sleepers:3d}  modes {nv}/{nv}/{nt}  {t:7.1f} us  "
+              f"({t / work * 1e3:5.2f} ns per sleeper x mode){'  <- default, x ' + str(base.n_sections) + ' sections' if p == base else ''}",
+              flush=True)
 
 
 if __name__ == "__main__":
