@@ -218,8 +218,8 @@ def test_vehicle_at_rest_has_the_rigid_track_wheel_loads():
 
 def test_moving_load_shows_the_sleeper_passing_period():
     """A constant 70 kN wheelset load moving at V over ground-fixed sleepers: the rail deflection
-    under it varies with the sleeper-passing frequency V / l_s (the strongest line of its spectrum
-    after the transient), and its mean is the static deflection."""
+    under it (started in its static deflection) is periodic with the sleeper-passing period l_s / V:
+    > 95 % of its variance lies at V / l_s and its harmonics; small against its mean."""
     from taichi_wr.track import _flexible_kernels as K  # noqa: PLC0415
 
     p = F.TrackParameters(section_length=12.0, n_vertical=20, n_lateral=20, n_torsion=30)
@@ -229,15 +229,25 @@ def test_moving_load_shows_the_sleeper_passing_period():
     loads[..., F.LOAD_X] = 1.0
     loads[0, 0, :, F.LOAD_X] = 6.0
     loads[0, 0, :, F.LOAD_FZ] = -70e3
-    speed, dt, n = 20.0, 1e-4, 4000
-    *_, hist = K.step_track_taichi(tp, z, z, z, loads, dt, n, speed=speed, distance=0.0, first=True)
-    dz = hist[0, n // 4:, K.H_DZ_LEFT]
+    from taichi_wr.track import reference as TR  # noqa: PLC0415
+
+    x0 = TR.static_solution(p, loads[0], 0.0)[None]  # start in the static deflection: no ringing
+    speed, dt, n = 20.0, 1e-4, 6000
+    *_, hist = K.step_track_taichi(tp, x0, z, z, loads, dt, n, speed=speed, distance=0.0, first=True)
+    dz = hist[0, n // 2:, K.H_DZ_LEFT]
     spectrum = np.abs(np.fft.rfft(dz - dz.mean()))
     freq = np.fft.rfftfreq(dz.size, dt)
-    peak = freq[1 + np.argmax(spectrum[1:])]
-    bin_width = freq[1]
-    assert abs(peak - speed / p.sleeper_spacing) <= bin_width, f"{peak} Hz vs {speed / p.sleeper_spacing} Hz"
-    assert 1e-7 < dz.max() - dz.min() < 0.2 * abs(dz.mean())  # visible, and small against the mean
+    f0 = speed / p.sleeper_spacing
+    power = spectrum**2
+    harmonics = np.zeros(freq.size, dtype=bool)
+    for k in range(1, 6):  # the sleeper-passing line and its harmonics (+-1 bin)
+        harmonics[np.abs(freq - k * f0) <= 1.01 * freq[1]] = True
+    share = power[harmonics].sum() / power[1:].sum()
+    print(f"sleeper passing {f0:.1f} Hz: {share:.4f} of the power at its harmonics; strongest line "
+          f"{freq[np.argmax(spectrum)]:.1f} Hz")
+    assert share > 0.95
+    assert spectrum[np.abs(freq - f0) <= 1.01 * freq[1]].max() > 100 * np.median(spectrum)  # the fundamental too
+    assert 1e-9 < dz.max() - dz.min() < 0.01 * abs(dz.mean())  # 17 nm of 0.81 mm: far above rounding, small
 
 
 # ------------------------------------------------------------------------------------------------
@@ -271,3 +281,27 @@ def test_peak_contact_forces_converge_with_modes_and_section_length():
           "more modes:", np.round((more / base_fine - 1) * 100, 2), "%")
     np.testing.assert_allclose(longer, base, rtol=0.02, err_msg="longer section")
     np.testing.assert_allclose(more, base_fine, rtol=0.02, err_msg="more modes")
+
+
+# ------------------------------------------------------------------------------------------------
+# Scene wiring
+
+
+def test_scene_chooses_the_track_and_rejects_unknown_track_keys():
+    from pathlib import Path  # noqa: PLC0415
+
+    from taichi_wr.errors import ConfigError  # noqa: PLC0415
+    from taichi_wr.scene import load_scene  # noqa: PLC0415
+
+    root = Path(__file__).resolve().parent.parent
+    for name in ("crh2_r400_v100.toml", "crh2_r400_v80.toml"):
+        scene = load_scene(root / "scenes" / name)
+        assert scene.simulation.track == "flexible" and scene.flexible_track == F.TrackParameters()
+        rigid = load_scene(root / "scenes" / name, ["simulation.track=rigid", "flexible_track.n_torsion=40"])
+        assert rigid.simulation.track == "rigid" and rigid.flexible_track.n_torsion == 40
+    with pytest.raises(ConfigError, match="unknown key 'pad_k' in \\[flexible_track\\]"):
+        load_scene(root / "scenes" / "crh2_r400_v100.toml", ["flexible_track.pad_k=1e8"])
+    with pytest.raises(ConfigError, match="n_sections"):
+        load_scene(root / "scenes" / "crh2_r400_v100.toml", ["flexible_track.n_sections=3"])
+    with pytest.raises(ConfigError, match="expected one of rigid, flexible"):
+        load_scene(root / "scenes" / "crh2_r400_v100.toml", ["simulation.track=elastic"])
