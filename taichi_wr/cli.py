@@ -55,6 +55,21 @@ def _add_profile_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
+def _add_rerun_options(p: argparse.ArgumentParser, *, decimation: bool = False, rrd: bool = False) -> None:
+    """The rerun recording (docs/viewer.md)."""
+    g = p.add_argument_group("rerun recording (docs/viewer.md)")
+    if rrd:
+        g.add_argument("--rrd", metavar="OUT.rrd", help="write a rerun recording of the study (lateral shift timeline)")
+    else:
+        g.add_argument("--no-rerun", action="store_true",
+                       help="write no rerun recording (default: run.rrd next to the outputs)")
+    g.add_argument("--spawn", action="store_true", help="open a rerun viewer and stream the recording to it")
+    g.add_argument("--connect", metavar="URL", help="stream to a running rerun viewer, e.g. rerun+http://127.0.0.1:9876/proxy")
+    if decimation:
+        g.add_argument("--decimation", type=int, metavar="K",
+                       help="dynamics: log every K-th time step (default [viewer] decimation = 20; a multiple of log_every)")
+
+
 def _bounds(text, what):
     if text is None:
         return None
@@ -149,18 +164,25 @@ def cmd_run(args, out) -> int:
     from taichi_wr.scene import load_scene  # noqa: PLC0415
     from taichi_wr.study import run_conicity, run_geometry  # noqa: PLC0415
 
+    from taichi_wr.viewer.run_log import recording_options  # noqa: PLC0415
+
     overrides = [*args.override, *([f'job.arch="{args.arch}"'] if args.arch else [])]
     scene = load_scene(args.scene, overrides)
     out_dir = Path(args.out) if args.out else scene.output_dir()
+    if scene.job.kind == "conicity" and (args.spawn or args.connect):
+        raise ConfigError("--spawn/--connect: only dynamics and geometry scenes are recorded")
+    recording = recording_options(scene, out_dir, rerun=False if args.no_rerun else None, spawn=args.spawn,
+                                  connect=args.connect, decimation=args.decimation)
     if scene.job.kind == "dynamics":
         from taichi_wr.dynamics import print_dynamics, run_dynamics  # noqa: PLC0415
 
         single = True if args.single_point else None
-        print_dynamics(run_dynamics(scene, out_dir=out_dir, single_point=single, progress=not args.quiet), out)
+        print_dynamics(run_dynamics(scene, out_dir=out_dir, single_point=single, progress=not args.quiet,
+                                    recording=recording), out)
     elif args.single_point:
         raise ConfigError("--single-point: only for dynamics scenes (static scenes: -o contact.single_point=true)")
     elif scene.job.kind == "geometry":
-        _print_geometry(run_geometry(scene, out_dir=out_dir, progress=not args.quiet), out)
+        _print_geometry(run_geometry(scene, out_dir=out_dir, progress=not args.quiet, recording=recording), out)
     else:
         _print_conicity(run_conicity(scene, out_dir=out_dir, progress=not args.quiet), out)
     return 0
@@ -192,7 +214,10 @@ def cmd_geometry(args, out) -> int:
     data.setdefault("job", {}).setdefault("name", "geometry")
     data["job"]["kind"] = "geometry"
     scene = scene_from_dict(data, where=path or "command line", path=path)
-    summary = run_geometry(scene, csv_path=args.csv, plot_path=args.plot, progress=not args.quiet)
+    from taichi_wr.viewer.run_log import RecordingOptions  # noqa: PLC0415
+
+    recording = RecordingOptions(path=Path(args.rrd) if args.rrd else None, spawn=args.spawn, connect=args.connect)
+    summary = run_geometry(scene, csv_path=args.csv, plot_path=args.plot, progress=not args.quiet, recording=recording)
     if args.distance_plot:
         from taichi_wr.study import plot_pose_distance  # noqa: PLC0415
 
@@ -243,6 +268,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--single-point", action="store_true",
                      help="dynamics scenes: the classic single-point method only (default: multi-point, with "
                           "the single-point method alongside for comparison)")
+    _add_rerun_options(run, decimation=True)
     run.set_defaults(func=cmd_run)
 
     geo = sub.add_parser("geometry", help="static multi-point contact geometry over poses")
@@ -256,6 +282,7 @@ def build_parser() -> argparse.ArgumentParser:
     geo.add_argument("--distance-plot", metavar="OUT.png",
                      help="distance function and its derivative of one pose (see --distance-pose)")
     geo.add_argument("--distance-pose", type=int, default=0, metavar="K", help="0-based pose index for --distance-plot")
+    _add_rerun_options(geo, rrd=True)
     geo.set_defaults(func=cmd_geometry)
 
     con = sub.add_parser("conicity", help="rolling radius difference and EN 15302 equivalent conicity")

@@ -149,13 +149,26 @@ def assessment_inputs(scene: Scene, simulation, q0) -> dict:
 
 
 def run_dynamics(scene: Scene, *, out_dir=None, single_point: bool | None = None, progress: bool = True,
-                 write: bool = True) -> dict:
-    """Run a dynamics scene; write its outputs into ``out_dir`` (default the scene's); return the summary."""
+                 write: bool = True, recording=None) -> dict:
+    """Run a dynamics scene; write its outputs into ``out_dir`` (default the scene's); return the summary.
+
+    recording: where the rerun recording goes (:class:`taichi_wr.viewer.run_log.RecordingOptions`);
+    None: the scene's ``[viewer]`` (``out_dir/run.rrd`` by default, none when ``write`` is false).
+    """
     from taichi_wr.sim import outputs  # noqa: PLC0415
     from taichi_wr.vehicle import static_wheel_loads  # noqa: PLC0415
+    from taichi_wr.viewer.run_log import recording_options  # noqa: PLC0415
 
+    out = Path(out_dir) if out_dir else scene.output_dir()
+    if recording is None:
+        recording = recording_options(scene, out if write else None)
     t_setup = time.perf_counter()
     simulation, methods = build_simulation(scene, single_point=single_point)
+    session = None
+    if recording.enabled:
+        from taichi_wr.viewer.run_log import RunSession  # noqa: PLC0415 - imports rerun
+
+        session = RunSession(recording, simulation, methods, recording_id=f"{scene.job.name}-{time.time_ns()}")
     setup = time.perf_counter() - t_setup
     bar = None
     if progress:
@@ -167,11 +180,14 @@ def run_dynamics(scene: Scene, *, out_dir=None, single_point: bool | None = None
         if bar is not None:
             bar.update(max(round(done, 1) - bar.n, 0.0))
 
+    ok = False
     try:
-        result = simulation.run(progress=report)
+        result = simulation.run(progress=report, on_launch=session.on_launch if session else None)
+        ok = True
     finally:
         if bar is not None:
             bar.close()
+        rrd = session.finish(ok) if session is not None else None
     q0 = np.atleast_2d(static_wheel_loads(simulation.vp))[0] / 2.0
     runs = {}
     for w, single in enumerate(methods):
@@ -214,10 +230,14 @@ def run_dynamics(scene: Scene, *, out_dir=None, single_point: bool | None = None
             "events": [e for e in result.events() if e["world"] == w],
             **outputs.summary_metrics(runs[label]),
         }
+    if session is not None:
+        summary["rerun"] = {"decimation": recording.decimation, "roots": session.roots,
+                            "rows": [lg.rows_emitted for lg in session.loggers]}
     if write:
-        out = Path(out_dir) if out_dir else scene.output_dir()
         out.mkdir(parents=True, exist_ok=True)
         files = {}
+        if rrd is not None:
+            files["rerun"] = str(rrd)
         meta = {"summary": {k: summary[k] for k in ("name", "method", "speed_kmh", "dt_s")}}
         for w, single in enumerate(methods):
             name = "timeseries.parquet" if w == 0 else "timeseries_single_point.parquet"

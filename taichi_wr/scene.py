@@ -259,6 +259,29 @@ class OutputConfig:
 
 
 @dataclass(frozen=True)
+class ViewerConfig:
+    """The rerun recording of a run (``[viewer]``; docs/viewer.md).
+
+    Attributes:
+        rerun: write ``run.rrd`` next to the run's outputs (default true; ``--no-rerun`` turns it
+            off): dynamics scenes and geometry scenes.
+        decimation: dynamics: log every k-th time step (20: 2 ms at dt = 1e-4 s, about 20 MB per
+            world for the 300 m run); a multiple of ``[simulation] log_every``.
+        buffer_steps: dynamics: kept rows per batch sent to rerun (1000).
+    """
+
+    rerun: bool = True
+    decimation: int = 20
+    buffer_steps: int = 1000
+
+    def __post_init__(self):
+        if self.decimation < 1:
+            raise ConfigError(f"decimation = {self.decimation!r}: expected an integer >= 1 (steps)")
+        if self.buffer_steps < 1:
+            raise ConfigError(f"buffer_steps = {self.buffer_steps!r}: expected an integer >= 1 (rows)")
+
+
+@dataclass(frozen=True)
 class Scene:
     """A parsed scene file. ``path`` is the file it came from (profiles resolve against it)."""
 
@@ -271,6 +294,7 @@ class Scene:
     output: OutputConfig = field(default_factory=OutputConfig)
     simulation: SimulationConfig = field(default_factory=SimulationConfig)
     vehicle: VehicleConfig = field(default_factory=VehicleConfig)
+    viewer: ViewerConfig = field(default_factory=ViewerConfig)
     route: typing.Any = field(default_factory=lambda: _route_config_type()())
     #: track irregularities of a dynamics job (taichi_wr.track.irregularities.IrregularityConfig:
     #: source, file, seed, wavelength_min_m, wavelength_max_m, ds_m, length_m, per_world,
@@ -302,6 +326,7 @@ _SECTION_TYPES = {
     "output": OutputConfig,
     "simulation": SimulationConfig,
     "vehicle": VehicleConfig,
+    "viewer": ViewerConfig,
     "route": None,  # taichi_wr.track.route.RouteConfig (imported on use)
     "irregularities": None,  # taichi_wr.track.irregularities.IrregularityConfig (imported on use)
     "flexible_track": None,  # taichi_wr.track.flexible.TrackParameters (imported on use)

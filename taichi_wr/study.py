@@ -185,17 +185,25 @@ def check_plot_path(path, what: str = "plot") -> None:
         raise ConfigError(f"{what} {path}: expected a file name ending in {', '.join(PLOT_SUFFIXES)}")
 
 
-def run_geometry(scene: Scene, *, csv_path=None, plot_path=None, out_dir=None, progress=True) -> dict:
-    """Static contact study of a scene. Writes CSV / PNG / summary.json where asked."""
+def run_geometry(scene: Scene, *, csv_path=None, plot_path=None, out_dir=None, progress=True, recording=None) -> dict:
+    """Static contact study of a scene. Writes CSV / PNG / summary.json where asked.
+
+    recording: a :class:`taichi_wr.viewer.run_log.RecordingOptions` to log the poses to rerun
+    (lateral-shift timeline, taichi_wr.viewer.geometry_log), or None.
+    """
     from taichi_wr import plotting  # noqa: PLC0415 - matplotlib only when plotting
 
     check_plot_path(plot_path)
+    record = recording is not None and recording.enabled
     y, yaw = pose_grid(scene)  # cheap checks first: bad poses fail before any profile work
     model, _layout, options = make_model(scene)
     start_taichi(scene)
-    res = solve_chunked(model, y, yaw, options, progress=progress)
+    # The recording shows each pose's distance function (Figs 10-11): a runtime flag of the same kernel.
+    res = solve_chunked(model, y, yaw, options, progress=progress, return_distance=record)
     rows = geometry_summary(res)
     written = {}
+    if record:
+        written.update(_record_geometry(scene, res, model, recording))
     if out_dir is not None:
         out_dir = Path(out_dir)
         _safe_write(lambda p: p.mkdir(parents=True, exist_ok=True), out_dir)
@@ -224,6 +232,24 @@ def run_geometry(scene: Scene, *, csv_path=None, plot_path=None, out_dir=None, p
         _safe_write(lambda p: p.write_text(json.dumps(summary, indent=2) + "\n"), out_dir / "summary.json")
     summary["result"] = res
     return summary
+
+
+def _record_geometry(scene: Scene, res, model, recording) -> dict:
+    """Log the study to rerun; {"rerun": path} where a file was written."""
+    import time  # noqa: PLC0415
+
+    from taichi_wr.viewer.geometry_log import geometry_blueprint, log_geometry_study, yaw_root  # noqa: PLC0415
+    from taichi_wr.viewer.run_log import RecordingFile  # noqa: PLC0415
+
+    roots = [yaw_root(v) for v in np.unique(res.yaw)]
+    rf = RecordingFile(recording, blueprint=geometry_blueprint(roots), recording_id=f"{scene.job.name}-{time.time_ns()}")
+    ok = False
+    try:
+        log_geometry_study(rf.rec, res, model)
+        ok = True
+    finally:
+        path = rf.finish(ok)
+    return {"rerun": str(path)} if path is not None else {}
 
 
 def plot_pose_distance(scene: Scene, result: StaticContactResult, pose: int, path) -> str:

@@ -478,9 +478,12 @@ class Simulation:
         running = (world[:, L.WORLD_STATUS] == int(Status.OK)) & (world[:, L.WORLD_DISTANCE] < world[:, L.WORLD_END])
         return not bool(running.any())
 
-    def run(self, *, progress=None) -> SimulationResult:
+    def run(self, *, progress=None, on_launch=None) -> SimulationResult:
         """Step until every world has finished; ``progress(distance_done_m, distance_total_m)`` is
-        called after each launch (the CLI's progress bar)."""
+        called after each launch (the CLI's progress bar), and ``on_launch(log, world)`` with the
+        launch's log rows (W, rows, LOG_NCOL) and world record (W, WORLD_NCOL), the host copies
+        the launch made anyway (the timeline logger, ``taichi_wr.viewer.run_log``; its time counts
+        in ``wall_time_s``)."""
         o = self.options
         logs = []
         t_compile = time.perf_counter()
@@ -491,6 +494,8 @@ class Simulation:
         while not self.finished():
             logs.append(self.launch(o.steps_per_launch))
             launches += 1
+            if on_launch is not None:
+                on_launch(logs[-1], self._world_host)
             if progress is not None:
                 done = self._world_host[:, L.WORLD_DISTANCE].min() - self.start
                 progress(min(done, self.distance), self.distance)

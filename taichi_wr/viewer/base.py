@@ -27,6 +27,10 @@ name                        shape                unit    meaning (source in the 
 ``contact_normal_force``    (K, 4, 2, C)         N       normal force N (column ``C_NORMAL_FORCE``)
 ``contact_creep_force``     (K, 4, 2, C, 2)      N       creep forces F1, F2 on the wheel, contact axes
                                                          t1 (rolling), t2 (``C_CREEP_FORCE_1/2``)
+``contact_lateral_creep_force``
+                            (K, 4, 2, C)         N       lateral creep force F2 alone (t2): for a run
+                                                         whose log has no F1 (the time loop's log,
+                                                         ``run_log.channels_from_log``)
 ``contact_force``           (K, 4, 2, C, 3)      N       contact force on the wheel, track axes
                                                          (``C_FORCE_X/Y/Z``): the 3-D force arrows
 ``contact_point``           (K, 4, 2, C, 3)      m       contact point: x relative to the wheelset
@@ -85,10 +89,15 @@ DEFAULT_DECIMATION = 20
 DEFAULT_BUFFER_STEPS = 1000
 
 #: The channel contract: name -> (trailing shape after K, kind). Kind "bool" or "float".
+#: Hook for the flexible track (issue 8): its state (rail displacements and rolls per side, the
+#: sleeper under each wheelset) goes here as new channels, e.g. ``rail_state`` (K, 2, RAIL_STATE_NCOL);
+#: ``run_log.channels_from_log`` fills them from the launch's log block and ``RerunLogger`` moves the
+#: static rail outline of each profile view with them (``profiles/.../rail``, now static).
 CHANNELS: dict[str, tuple[tuple[int, ...], str]] = {
     "contact_valid": ((N_WHEELSETS, N_SIDES, MAX_CONTACTS), "bool"),
     "contact_normal_force": ((N_WHEELSETS, N_SIDES, MAX_CONTACTS), "float"),
     "contact_creep_force": ((N_WHEELSETS, N_SIDES, MAX_CONTACTS, 2), "float"),
+    "contact_lateral_creep_force": ((N_WHEELSETS, N_SIDES, MAX_CONTACTS), "float"),
     "contact_force": ((N_WHEELSETS, N_SIDES, MAX_CONTACTS, 3), "float"),
     "contact_point": ((N_WHEELSETS, N_SIDES, MAX_CONTACTS, 3), "float"),
     "contact_wheel_y_mm": ((N_WHEELSETS, N_SIDES, MAX_CONTACTS), "float"),

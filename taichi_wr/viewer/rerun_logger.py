@@ -15,11 +15,13 @@ Channels: the contract of :mod:`taichi_wr.viewer.base` (names, shapes, units), s
 * per wheelset (K, 4, 5): ``wheelset_q`` (x, y, z [m], roll, yaw [rad]);
 * carbody and bogies (K, 3, 6): ``body_q`` (x, y, z [m], roll, pitch, yaw [rad]).
 
-Entity tree (1-based numbers for people: ``wheelset1`` is wheelset 0, the leading one;
+Entity tree, under the logger's ``root`` (``multi_point/``, ``single_point/`` in a run of
+``taichi-wr run``; none by default) (1-based numbers for people: ``wheelset1`` is wheelset 0, the leading one;
 ``bogie1`` is bogie 0, the front one; ``contact1`` is slot 0):
 
 * ``wheelset{1..4}/{left,right}/contact{1..4}/normal_force`` [N], ``.../creep_force`` (F1
-  rolling, F2 lateral) [N], ``.../position_on_wheel``, ``.../position_on_rail`` [mm];
+  rolling, F2 lateral) [N] or ``.../lateral_creep_force`` (F2 alone, from the time loop's log),
+  ``.../position_on_wheel``, ``.../position_on_rail`` [mm];
 * ``wheelset{a}/{side}/Y`` (the wheel on the rail, + toward the field side), ``Q`` [N],
   ``Y_over_Q`` [-], ``two_point`` (0/1) (signs of ``taichi_wr.sim.outputs``; base.py);
 * ``wheelset{a}/lateral`` [mm], ``yaw``, ``roll`` [mrad], ``sum_Y`` (on the track, + left) [N];
@@ -39,6 +41,8 @@ lighter; contact k of a wheel darker by 18 % per slot (:func:`wheel_color`, :fun
 """
 
 from __future__ import annotations
+
+import re
 
 import numpy as np
 import rerun as rr
@@ -149,6 +153,38 @@ def _to_screen_mm(yz: np.ndarray) -> np.ndarray:
     return np.stack([-1.0e3 * yz[..., 0], -1.0e3 * yz[..., 1]], axis=-1)
 
 
+_PATH_PART = re.compile(r"^[A-Za-z0-9_.-]+$")
+
+
+def check_root(root: str) -> str:
+    """An entity-path prefix such as ``multi_point`` ('' for none): parts of [A-Za-z0-9_.-]."""
+    root = str(root).strip("/")
+    if root and not all(_PATH_PART.match(part) for part in root.split("/")):
+        raise ConfigError(f"root {root!r}: entity path parts may hold only letters, digits, '_', '.', '-'")
+    return root
+
+
+class _RootedStream:
+    """The two calls the logger makes on a stream (``log``, ``send_columns``), under a path prefix.
+
+    Lets two loggers (the multi- and the single-point world) share one recording, each in its own
+    subtree, without threading the prefix through every entity path of the logger.
+    """
+
+    def __init__(self, rec: rr.RecordingStream, root: str):
+        self.rec = rec
+        self.prefix = f"{root}/" if root else ""
+
+    def log(self, path: str, *args, **kwargs):
+        self.rec.log(self.prefix + path, *args, **kwargs)
+
+    def send_columns(self, path: str, **kwargs):
+        self.rec.send_columns(self.prefix + path, **kwargs)
+
+    def flush(self):
+        self.rec.flush()
+
+
 def _indexes(time_ns: np.ndarray, distance_mm: np.ndarray) -> list:
     """The two timelines of every row: sim_time (duration, ns) and distance_mm (sequence)."""
     return [
@@ -167,6 +203,8 @@ class RerunLogger(TimelineLogger):
         decimation: keep every k-th step (:data:`DEFAULT_DECIMATION`).
         buffer_steps: kept rows per ``send_columns`` batch.
         geometry: sizes of the 3-D scene and the force-arrow scale (:class:`ViewerGeometry`).
+        root: prefix of every entity path (``multi_point`` puts the tree under
+            ``/multi_point/...``), so that several worlds share one recording; '' for none.
     """
 
     def __init__(
@@ -176,11 +214,13 @@ class RerunLogger(TimelineLogger):
         decimation: int = DEFAULT_DECIMATION,
         buffer_steps: int = DEFAULT_BUFFER_STEPS,
         geometry: ViewerGeometry | None = None,
+        root: str = "",
     ):
         if not isinstance(recording, rr.RecordingStream):
             raise ConfigError(f"recording: an rr.RecordingStream, got {type(recording).__name__}")
         super().__init__(decimation=decimation, buffer_steps=buffer_steps, geometry=geometry)
-        self.rec = recording
+        self.root = check_root(root)
+        self.rec = _RootedStream(recording, self.root)
         self._route = None  # (s, x, y, heading, cant) arrays; None = straight along x
         self._wheel_profiles = None
         self._styled: set[str] = set()
@@ -316,6 +356,7 @@ class RerunLogger(TimelineLogger):
         per_contact = (
             ("contact_normal_force", "normal_force", ["N [N]"]),
             ("contact_creep_force", "creep_force", ["F1 rolling [N]", "F2 lateral [N]"]),
+            ("contact_lateral_creep_force", "lateral_creep_force", ["F2 lateral [N]"]),
             ("contact_wheel_y_mm", "position_on_wheel", ["on wheel [mm]"]),
             ("contact_rail_y_mm", "position_on_rail", ["on rail [mm]"]),
         )
@@ -476,16 +517,19 @@ def open_recording(
     path=None,
     *,
     spawn: bool = False,
+    connect: str | None = None,
     application_id: str = "taichi_wr",
     recording_id: str | None = None,
     blueprint=True,
 ) -> rr.RecordingStream:
-    """A stream that writes ``path`` (an .rrd) and/or feeds a spawned viewer (``--rerun-spawn``).
+    """A stream that writes ``path`` (an .rrd) and/or feeds a viewer (``--spawn``, ``--connect``).
 
     Args:
         path: the .rrd file to write (overwritten), or None.
         spawn: start a viewer (the ``rerun`` binary of rerun-sdk) and stream to it. Where no viewer
             can start, a warning is issued and the file (if any) is still written.
+        connect: the gRPC URL of a running viewer to stream to, e.g.
+            ``rerun+http://127.0.0.1:9876/proxy`` (what ``rerun`` prints when it starts).
         blueprint: True for :func:`taichi_wr.viewer.blueprint.default_blueprint`, a blueprint, or
             None for none.
 
@@ -494,8 +538,10 @@ def open_recording(
     """
     import warnings  # noqa: PLC0415
 
-    if path is None and not spawn:
-        raise ConfigError("open_recording: give a path, spawn=True, or both")
+    if path is None and not spawn and not connect:
+        raise ConfigError("open_recording: give a path, spawn=True or a connect URL")
+    if connect and not str(connect).startswith(("rerun://", "rerun+http://", "rerun+https://")):
+        raise ConfigError(f"--connect {connect!r}: expected a rerun gRPC URL such as rerun+http://127.0.0.1:9876/proxy")
     if blueprint is True:
         from taichi_wr.viewer.blueprint import default_blueprint  # noqa: PLC0415
 
@@ -513,5 +559,7 @@ def open_recording(
             warnings.warn(message, RuntimeWarning, stacklevel=2)
             if path is None:
                 raise
+    if connect:
+        sinks.append(rr.GrpcSink(str(connect)))
     rec.set_sinks(*sinks, default_blueprint=blueprint)
     return rec
