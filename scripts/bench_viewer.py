@@ -10,6 +10,17 @@ decimation, buffering, derived quantities, world poses and ``send_columns`` into
     python scripts/bench_viewer.py                    # default decimation and buffer
     python scripts/bench_viewer.py --decimation 20 --buffer-steps 2000 --out /tmp/run.rrd
 
+``--run SCENE`` instead times the real thing: ``run_dynamics`` of the scene (default
+scenes/crh2_r400_v100.toml, 300 m, both worlds) with the recording (DIR/run.rrd at the given
+decimation) and with ``--no-rerun``, alternating, ``--repeat`` times each, in one process (the first,
+untimed, run compiles). Reports the stepping wall time (``wall_time_s``: launches, copies and the
+logger's on_launch work), the time spent in the logger itself (on_launch plus the final flush,
+measured directly), the CPU time of the whole run (all threads, rerun's encoder and file writer
+included: on a loaded shared machine the difference in CPU time is a steadier measure of the
+logging cost than the difference in wall time), the overheads and the .rrd size:
+
+    python scripts/bench_viewer.py --run scenes/crh2_r400_v100.toml --repeat 2
+
 Prints the logging cost per simulated step [us], per kept row [us], rows, the .rrd size [MB] and
 the logger's share of a run whose simulation costs ``--sim-us-per-step`` per step.
 """
@@ -20,6 +31,7 @@ import argparse
 import os
 import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -130,10 +142,74 @@ def run(decimation: int, buffer_steps: int, block: int, path: str, null: bool = 
     }
 
 
+def bench_run(scene_path: str, decimation: int, repeat: int, overrides: list[str]) -> None:
+    """The default run with and without the recording, side by side (see the module docstring)."""
+    from taichi_wr.dynamics import run_dynamics
+    from taichi_wr.scene import load_scene
+    from taichi_wr.viewer import run_log
+
+    scene = load_scene(scene_path, ["output.plot=false", *overrides])
+    logging_time = [0.0]
+    original_on_launch, original_finish = run_log.RunSession.on_launch, run_log.RunSession.finish
+
+    def timed(fn):
+        def wrapper(self, *args, **kwargs):
+            t0 = time.perf_counter()
+            try:
+                return fn(self, *args, **kwargs)
+            finally:
+                logging_time[0] += time.perf_counter() - t0
+        return wrapper
+
+    original_init = run_log.RunSession.__init__
+    run_log.RunSession.on_launch = timed(original_on_launch)
+    run_log.RunSession.finish = timed(original_finish)
+    run_log.RunSession.__init__ = timed(original_init)  # import rerun, static scene, blueprint
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        warm = load_scene(scene_path, ["output.plot=false", "simulation.distance_m=0.5", *overrides])
+        run_dynamics(warm, out_dir=tmp, progress=False, recording=run_log.RecordingOptions())  # compile
+        for i in range(repeat):
+            for record in (False, True):
+                out = os.path.join(tmp, f"{'rrd' if record else 'off'}{i}")
+                opts = run_log.RecordingOptions(path=Path(out) / run_log.RRD_NAME if record else None,
+                                                decimation=decimation)
+                logging_time[0] = 0.0
+                t0, c0 = time.perf_counter(), time.process_time()
+                summary = run_dynamics(scene, out_dir=out, progress=False, recording=opts)
+                total, cpu = time.perf_counter() - t0, time.process_time() - c0
+                size = os.path.getsize(os.path.join(out, run_log.RRD_NAME)) / 1e6 if record else 0.0
+                rows.append({"record": record, "wall": summary["wall_time_s"], "total": total, "cpu": cpu,
+                             "logging": logging_time[0], "mb": size, "steps": summary["steps"],
+                             "rows": summary.get("rerun", {}).get("rows")})
+                print(f"{'rerun   ' if record else 'no-rerun'} wall {summary['wall_time_s']:.2f} s, total {total:.2f} s, "
+                      f"CPU (all threads) {cpu:.2f} s, "
+                      f"logger {logging_time[0]:.2f} s, .rrd {size:.1f} MB", flush=True)
+    on = [r for r in rows if r["record"]]
+    off = [r for r in rows if not r["record"]]
+    best_on, best_off = min(r["wall"] for r in on), min(r["wall"] for r in off)
+    print(f"{scene.job.name}: {on[0]['steps']} steps, worlds {len(on[0]['rows'])}, decimation {decimation}, "
+          f"rows per world {on[0]['rows']}, .rrd {on[0]['mb']:.1f} MB")
+    tot_on, tot_off = min(r["total"] for r in on), min(r["total"] for r in off)
+    print(f"stepping wall time, best of {repeat}: no-rerun {best_off:.2f} s, rerun {best_on:.2f} s "
+          f"(difference {100 * (best_on / best_off - 1):+.1f} %)")
+    print(f"run_dynamics total, best of {repeat}: no-rerun {tot_off:.2f} s, rerun {tot_on:.2f} s "
+          f"(difference {100 * (tot_on / tot_off - 1):+.1f} %)")
+    cpu_on, cpu_off = min(r["cpu"] for r in on), min(r["cpu"] for r in off)
+    print(f"run_dynamics CPU time (all threads), best of {repeat}: no-rerun {cpu_off:.2f} s, rerun {cpu_on:.2f} s "
+          f"(difference {100 * (cpu_on / cpu_off - 1):+.1f} %)")
+    shares = ", ".join(f"{100 * r['logging'] / tot_off:.1f} %" for r in on)
+    print(f"logger time (session set-up, on_launch, final flush) / no-rerun total: {shares} "
+          f"({1e6 * min(r['logging'] for r in on) / on[0]['steps']:.1f} us per simulated step)")
+
+
 def main(argv=None) -> None:
     from taichi_wr.viewer import DEFAULT_BUFFER_STEPS, DEFAULT_DECIMATION
 
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--run", metavar="SCENE", nargs="?", const="scenes/crh2_r400_v100.toml", default=None,
+                   help="time run_dynamics of this scene with and without the recording (see above)")
+    p.add_argument("-o", "--override", action="append", default=[], help="scene override for --run (repeatable)")
     p.add_argument("--decimation", type=int, default=DEFAULT_DECIMATION)
     p.add_argument("--buffer-steps", type=int, default=DEFAULT_BUFFER_STEPS)
     p.add_argument("--block", type=int, default=1000, help="steps per log_steps call (per kernel launch)")
@@ -142,6 +218,9 @@ def main(argv=None) -> None:
     p.add_argument("--sim-us-per-step", type=float, default=None, help="simulation cost to compare with")
     p.add_argument("--out", default=None, help="keep the .rrd here (default: a temporary file)")
     a = p.parse_args(argv)
+    if a.run:
+        bench_run(a.run, a.decimation, a.repeat, a.override)
+        return
     with tempfile.TemporaryDirectory() as tmp:
         path = a.out or os.path.join(tmp, "bench.rrd")
         results = [run(a.decimation, a.buffer_steps, a.block, path, a.null) for _ in range(a.repeat)]

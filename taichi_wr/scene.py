@@ -267,12 +267,12 @@ class ViewerConfig:
             off): dynamics scenes and geometry scenes.
         decimation: dynamics: log every k-th time step (20: 2 ms at dt = 1e-4 s, about 20 MB per
             world for the 300 m run); a multiple of ``[simulation] log_every``.
-        buffer_steps: dynamics: kept rows per batch sent to rerun (1000).
+        buffer_steps: dynamics: kept rows per batch sent to rerun (2000).
     """
 
     rerun: bool = True
     decimation: int = 20
-    buffer_steps: int = 1000
+    buffer_steps: int = 2000
 
     def __post_init__(self):
         if self.decimation < 1:

@@ -83,10 +83,11 @@ N_SIDES = 2
 #: 6 us of logging per simulated step (scripts/bench_viewer.py on 2 shared cores; docs/viewer.md).
 #: Decimation 10 (1 kHz) doubles both: about 38 MB.
 DEFAULT_DECIMATION = 20
-#: Default buffer: kept rows per ``send_columns`` batch (20 000 steps, 2 s of simulated time, at the
-#: default decimation). Larger batches amortise rerun's per-call cost; smaller ones update a live
-#: viewer sooner.
-DEFAULT_BUFFER_STEPS = 1000
+#: Default buffer: kept rows per ``send_columns`` batch (40 000 steps, 4 s of simulated time, at the
+#: default decimation). Larger batches amortise rerun's per-call cost (about 230 calls per batch
+#: for one car; 2000 rows cost about 20 % less CPU than 1000 on a 300 m run); smaller ones update a
+#: live viewer (``--spawn``) sooner.
+DEFAULT_BUFFER_STEPS = 2000
 
 #: The channel contract: name -> (trailing shape after K, kind). Kind "bool" or "float".
 #: Hook for the flexible track (issue 8): its state (rail displacements and rolls per side, the

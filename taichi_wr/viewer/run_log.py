@@ -174,6 +174,7 @@ class RunRecorder:
         self.rows_seen = np.zeros(len(self.loggers), dtype=np.int64)
         self.stopped = np.zeros(len(self.loggers), dtype=bool)
         self.events: list[tuple[int, str, str]] = []
+        self.last_world = None
 
     def on_launch(self, log: np.ndarray, world: np.ndarray) -> None:
         """One launch: log (W, rows, LOG_NCOL) as copied out, world (W, WORLD_NCOL) as read back."""
@@ -192,9 +193,15 @@ class RunRecorder:
                     self.events.append((w, text, level))
                     self.stopped[w] = True
             self.rows_seen[w] += rows
+        self.last_world = world
 
     def close(self) -> None:
-        for lg in self.loggers:
+        """An INFO entry where each world that did not stop ended, then close the loggers."""
+        for w, lg in enumerate(self.loggers):
+            if self.last_world is not None and not self.stopped[w]:
+                row = self.last_world[w]
+                lg.log_event(float(row[L.WORLD_TIME]), float(row[L.WORLD_DISTANCE]),
+                             f"run ended at s = {row[L.WORLD_DISTANCE]:.2f} m after {int(row[L.WORLD_STEPS])} steps", "INFO")
             lg.close()
 
 
@@ -220,6 +227,13 @@ class RecordingOptions:
     connect: str | None = None
     decimation: int = DEFAULT_DECIMATION
     buffer_steps: int = DEFAULT_BUFFER_STEPS
+
+    def __post_init__(self):
+        if self.connect and not str(self.connect).startswith(("rerun://", "rerun+http://", "rerun+https://")):
+            raise ConfigError(f"--connect {self.connect!r}: expected a rerun gRPC URL such as "
+                              "rerun+http://127.0.0.1:9876/proxy")
+        if self.path is not None and Path(self.path).suffix != ".rrd":
+            raise ConfigError(f"{self.path}: expected a file name ending in .rrd")
 
     @property
     def enabled(self) -> bool:
@@ -292,8 +306,12 @@ class RunSession:
         self.recorder = RunRecorder(self.loggers, simulation.model, simulation.options.log_every)
         scene = static_scene(simulation.route, simulation.start, simulation.start + simulation.distance,
                              simulation.model)
-        for lg in self.loggers:
+        for lg, single in zip(self.loggers, methods):
             lg.log_static(**scene)
+            method = "single-point" if single else "multi-point"
+            lg.log_event(0.0, simulation.start, f"{method} method: {simulation.speeds[0] * 3.6:g} km/h from s = "
+                         f"{simulation.start:.2f} m for {simulation.distance:g} m, dt = {simulation.options.dt:g} s, "
+                         f"logged every {options.decimation} steps", "INFO")
 
     def on_launch(self, log, world) -> None:
         self.recorder.on_launch(log, world)
