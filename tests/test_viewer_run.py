@@ -394,13 +394,14 @@ def test_geometry_command_records_the_poses_on_the_lateral_shift_timeline(tmp_pa
     chunks = _chunks(rrd)
     import csv
 
-    rows = list(csv.DictReader((tmp_path / "c.csv").open()))
+    with (tmp_path / "c.csv").open(newline="") as fh:
+        rows = list(csv.DictReader(fh))
     for root, yaw in (("yaw_0mrad", "0.000000"), ("yaw_10mrad", "10.000000")):
         tbl = _table(chunks, f"/{root}/left/contact1/position_on_wheel", index="lateral_shift_um")
         assert tbl.schema.field("lateral_shift_um").type == pa.int64()
         y_um = tbl.column("lateral_shift_um").to_numpy()
         np.testing.assert_array_equal(y_um, np.round(np.arange(-2.0, 8.01, 0.5) * 1e3).astype(np.int64))
-        mine = [r for r in rows if r["yaw_mrad"] == yaw and r["side"] == "left" and r["contact"] == "1"]
+        mine = [r for r in rows if r["yaw_mrad"] == yaw and r["side"] == "left" and r["contact"] == "0"]
         assert len(mine) == len(y_um)
         np.testing.assert_allclose(_scalars(tbl)[:, 0], [float(r["wheel_y_mm"]) for r in mine], atol=5e-6)
         for entity in ("roll", "delta_r", "profiles/left/wheel", "profiles/right/contacts", "distance/left/function"):
@@ -420,7 +421,13 @@ def test_run_of_a_geometry_scene_writes_run_rrd(tmp_path, capsys):
     summary = json.loads((out / "summary.json").read_text())
     assert summary["files"]["rerun"] == str(out / "run.rrd")
     roots = {c.entity_path.split("/")[1] for c in _chunks(out / "run.rrd") if c.entity_path.startswith("/yaw_")}
-    assert roots == {"yaw_0mrad", "yaw_17.45mrad", "yaw_26.18mrad", "yaw_34.91mrad"}
+    from taichi_wr.scene import load_scene
+    from taichi_wr.study import parse_range
+    from taichi_wr.viewer.geometry_log import yaw_root
+
+    yaws = parse_range(load_scene(ROOT / "scenes" / "lma_fig9.toml").poses.yaw_mrad, "yaw") * 1e-3
+    assert roots == {yaw_root(v) for v in yaws} and len(roots) == len(yaws) > 1
+    assert yaw_root(0.0) == "yaw_0mrad" and yaw_root(0.017453) == "yaw_17.453mrad" and yaw_root(-0.003) == "yaw_-3mrad"
     code, _, err = _cli(["run", ROOT / "scenes" / "lma_fig9.toml", "--out", tmp_path / "off", "--quiet", "--no-rerun",
                          "-o", "contact.n_points=400", "-o", 'poses.y_mm="0:2:1"'], capsys)
     assert code == 0, err
