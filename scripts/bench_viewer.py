@@ -162,9 +162,21 @@ def bench_run(scene_path: str, decimation: int, repeat: int, overrides: list[str
         return wrapper
 
     original_init = run_log.RunSession.__init__
-    run_log.RunSession.on_launch = timed(original_on_launch)
-    run_log.RunSession.finish = timed(original_finish)
-    run_log.RunSession.__init__ = timed(original_init)  # import rerun, static scene, blueprint
+    parts = {}
+
+    def timed_part(name, fn):
+        def wrapper(self, *args, **kwargs):
+            t0, c0 = time.perf_counter(), time.process_time()
+            try:
+                return timed(fn)(self, *args, **kwargs)
+            finally:
+                wall, cpu = parts.get(name, (0.0, 0.0))
+                parts[name] = (wall + time.perf_counter() - t0, cpu + time.process_time() - c0)
+        return wrapper
+
+    run_log.RunSession.on_launch = timed_part("on_launch", original_on_launch)
+    run_log.RunSession.finish = timed_part("finish", original_finish)
+    run_log.RunSession.__init__ = timed_part("set-up", original_init)  # import rerun, static scene, blueprint
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         warm = load_scene(scene_path, ["output.plot=false", "simulation.distance_m=0.5", *overrides])
@@ -175,6 +187,7 @@ def bench_run(scene_path: str, decimation: int, repeat: int, overrides: list[str
                 opts = run_log.RecordingOptions(path=Path(out) / run_log.RRD_NAME if record else None,
                                                 decimation=decimation)
                 logging_time[0] = 0.0
+                parts.clear()
                 t0, c0 = time.perf_counter(), time.process_time()
                 summary = run_dynamics(scene, out_dir=out, progress=False, recording=opts)
                 total, cpu = time.perf_counter() - t0, time.process_time() - c0
@@ -185,6 +198,9 @@ def bench_run(scene_path: str, decimation: int, repeat: int, overrides: list[str
                 print(f"{'rerun   ' if record else 'no-rerun'} wall {summary['wall_time_s']:.2f} s, total {total:.2f} s, "
                       f"CPU (all threads) {cpu:.2f} s, "
                       f"logger {logging_time[0]:.2f} s, .rrd {size:.1f} MB", flush=True)
+                if record:  # wall and CPU (process, all threads, during the call) of each part
+                    print("    " + ", ".join(f"{k} {w:.2f} s wall / {c:.2f} s CPU" for k, (w, c) in parts.items()),
+                          flush=True)
     on = [r for r in rows if r["record"]]
     off = [r for r in rows if not r["record"]]
     best_on, best_off = min(r["wall"] for r in on), min(r["wall"] for r in off)

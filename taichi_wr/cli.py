@@ -67,7 +67,7 @@ def _add_rerun_options(p: argparse.ArgumentParser, *, decimation: bool = False, 
     g.add_argument("--connect", metavar="URL", help="stream to a running rerun viewer, e.g. rerun+http://127.0.0.1:9876/proxy")
     if decimation:
         g.add_argument("--decimation", type=int, metavar="K",
-                       help="dynamics: log every K-th time step (default [viewer] decimation = 20; a multiple of log_every)")
+                       help="dynamics: log every K-th time step (default [viewer] decimation = 40; a multiple of log_every)")
 
 
 def _bounds(text, what):

@@ -265,13 +265,13 @@ class ViewerConfig:
     Attributes:
         rerun: write ``run.rrd`` next to the run's outputs (default true; ``--no-rerun`` turns it
             off): dynamics scenes and geometry scenes.
-        decimation: dynamics: log every k-th time step (20: 2 ms at dt = 1e-4 s, about 20 MB per
-            world for the 300 m run); a multiple of ``[simulation] log_every``.
+        decimation: dynamics: log every k-th time step (40: 4 ms at dt = 1e-4 s, about 20 MB for
+            the 300 m run with both methods); a multiple of ``[simulation] log_every``.
         buffer_steps: dynamics: kept rows per batch sent to rerun (2000).
     """
 
     rerun: bool = True
-    decimation: int = 20
+    decimation: int = 40
     buffer_steps: int = 2000
 
     def __post_init__(self):

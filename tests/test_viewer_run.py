@@ -45,11 +45,19 @@ def _cli(argv, capsys):
 
 @pytest.fixture(scope="module")
 def default_run(tmp_path_factory):
-    """One CLI run with the default recording (both worlds)."""
+    """One CLI run with the default recording (both worlds), rerun in strict mode (a bad-input
+    warning of the SDK raises)."""
+    import rerun as rr
+
     from taichi_wr.cli import main
 
     out = tmp_path_factory.mktemp("run") / "out"
-    assert main(["run", str(SCENE), "--out", str(out), "--quiet", *SHORT]) == 0
+    old = rr.strict_mode()
+    rr.set_strict_mode(True)
+    try:
+        assert main(["run", str(SCENE), "--out", str(out), "--quiet", *SHORT]) == 0
+    finally:
+        rr.set_strict_mode(old)
     return out
 
 
@@ -160,6 +168,18 @@ def test_logged_columns_equal_the_timeseries_table(default_run, root, parquet):
                     assert on[at].sum() == on.sum()  # every kept row with the contact is logged
                     checked += 1
     assert checked >= 3 * 8  # at least contact 1 of every wheel
+    # 3-D markers: one per valid contact of the row (wheelset, side, slot order), radius ~ N^(1/3)
+    from taichi_wr.viewer.rerun_logger import POINT_RADIUS_3D, POINT_REFERENCE_FORCE
+
+    pts = _table(chunks, f"/{root}/world/contacts/points")
+    normal = np.stack([np.asarray(ts[f"ws{a}_{side}_c{c + 1}_normal_force_N"])[kept]
+                       for a in range(1, 5) for side in SIDES for c in range(MAX_CONTACTS)], axis=1)
+    count = np.stack([np.asarray(ts[f"ws{a}_{side}_n_contacts"])[kept] for a in range(1, 5) for side in SIDES], axis=1)
+    valid = (np.arange(MAX_CONTACTS) < count[..., None]).reshape(len(kept), -1)
+    radii = pc.list_flatten(pts.column("Points3D:radii").combine_chunks()).to_numpy(zero_copy_only=False)
+    expected = np.clip(POINT_RADIUS_3D * np.cbrt(normal[valid] / POINT_REFERENCE_FORCE), 0.2 * POINT_RADIUS_3D,
+                       2.5 * POINT_RADIUS_3D)
+    np.testing.assert_allclose(radii, expected, rtol=1e-6)  # float32 in the file
 
 
 def test_the_blueprint_is_in_the_file_and_names_logged_entities(default_run):
@@ -189,6 +209,22 @@ def test_the_blueprint_is_in_the_file_and_names_logged_entities(default_run):
     for entity in explicit:  # every series a view names is logged, but contact slots that stayed empty
         assert entity in logged or "/contact" in entity, entity
     assert "/multi_point/wheelset1/right/contact1/normal_force" in explicit
+
+
+def test_the_rerun_cli_loads_the_recording(default_run):
+    """``rerun rrd verify`` loads and interprets every chunk (it exits 0 on garbage, so the message
+    is checked: apifacts.md), and prints no warning."""
+    import shutil
+    import subprocess
+
+    exe = shutil.which("rerun")
+    if exe is None:
+        pytest.skip("the rerun CLI is not on PATH")
+    out = subprocess.run([exe, "rrd", "verify", str(default_run / "run.rrd")], capture_output=True, text=True,
+                         timeout=300, env={"RERUN_ANALYTICS": "0", "PATH": str(Path(exe).parent)})
+    assert out.returncode == 0, out.stderr
+    assert "1 file verified without error" in out.stderr
+    assert "WARN" not in out.stderr and "ERROR" not in out.stderr
 
 
 def test_no_rerun_writes_no_recording(tmp_path, capsys):

@@ -78,12 +78,13 @@ N_WHEELSETS = 4
 N_BODIES = 3
 N_SIDES = 2
 
-#: Default decimation: keep every 20th step (2 ms, 500 Hz at dt = 1e-4 s). A 300 m run at 100 km/h
-#: (108 000 steps) then gives 5 400 rows and an .rrd of about 20 MB with every channel, at about
-#: 6 us of logging per simulated step (scripts/bench_viewer.py on 2 shared cores; docs/viewer.md).
-#: Decimation 10 (1 kHz) doubles both: about 38 MB.
-DEFAULT_DECIMATION = 20
-#: Default buffer: kept rows per ``send_columns`` batch (40 000 steps, 4 s of simulated time, at the
+#: Default decimation: keep every 40th step (4 ms, 250 Hz at dt = 1e-4 s; every 4th row of the
+#: run's 1 kHz log and its timeseries.parquet). The default run (300 m at 100 km/h, 108 000 steps,
+#: both methods) then records 2 700 rows per world, an .rrd of about 20 MB, for about 1 s of CPU
+#: (scripts/bench_viewer.py --run; docs/viewer.md): within 10 % of the run's wall time. Decimation
+#: 20 (2 ms) doubles size and cost (38.5 MB).
+DEFAULT_DECIMATION = 40
+#: Default buffer: kept rows per ``send_columns`` batch (80 000 steps, 8 s of simulated time, at the
 #: default decimation). Larger batches amortise rerun's per-call cost (about 230 calls per batch
 #: for one car; 2000 rows cost about 20 % less CPU than 1000 on a 300 m run); smaller ones update a
 #: live viewer (``--spawn``) sooner.

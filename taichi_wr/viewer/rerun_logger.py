@@ -29,7 +29,7 @@ Entity tree, under the logger's ``root`` (``multi_point/``, ``single_point/`` in
   pitch, yaw) [mrad];
 * ``world/track/centre_line``, ``world/track/rails`` (static), ``world/carbody``,
   ``world/bogie{1,2}``, ``world/wheelset{1..4}`` (a moving Transform3D with a static box child
-  ``.../shape``), ``world/contacts/points``, ``world/contacts/forces`` (arrows, ``force_scale``
+  ``.../shape``), ``world/contacts/points`` (radius ~ N^(1/3)), ``world/contacts/forces`` (arrows, ``force_scale``
   m/N) in world coordinates [m] (the route's plane x, y, z up);
 * ``profiles/wheelset{a}/{side}/rail`` (static), ``.../wheel`` (static outline, moving with the
   wheelset's lateral displacement, height and roll), ``.../contacts`` (current contact points):
@@ -69,6 +69,9 @@ RIGHT_LIGHTEN = 0.45
 CONTACT_DARKEN = 0.18
 #: Radius of a contact point in the 3-D scene [m] and in the profile views [mm].
 POINT_RADIUS_3D = 0.02
+#: Normal force drawn at POINT_RADIUS_3D [N] (about a static wheel load); the radius goes as
+#: (N / this)^(1/3), clipped to 0.2-2.5 times POINT_RADIUS_3D.
+POINT_REFERENCE_FORCE = 5.6e4
 POINT_RADIUS_2D = 1.5
 
 
@@ -476,10 +479,14 @@ class RerunLogger(TimelineLogger):
             heading[ws], cant[ws], local
         )
         col = np.broadcast_to(colors, (*valid.shape, 3))
+        fields = {"positions": world[valid], "colors": col[valid]}
+        if "contact_normal_force" in ch:  # marker size by normal force: the volume scales with N
+            scale = np.cbrt(np.clip(ch["contact_normal_force"][valid], 0.0, None) / POINT_REFERENCE_FORCE)
+            fields["radii"] = np.clip(POINT_RADIUS_3D * scale, 0.2 * POINT_RADIUS_3D, 2.5 * POINT_RADIUS_3D)
         rec.send_columns(
             "world/contacts/points",
             indexes=idx,
-            columns=rr.Points3D.columns(positions=world[valid], colors=col[valid]).partition(lengths=counts),
+            columns=rr.Points3D.columns(**fields).partition(lengths=counts),
         )
         if "contact_force" in ch:
             vec = _frame_rotate(heading[ws], cant[ws], ch["contact_force"]) * g.force_scale
