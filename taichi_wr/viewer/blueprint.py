@@ -100,9 +100,11 @@ def _comparison(roots: list[str]) -> rrb.Container:
     return rrb.Vertical(scenes, rrb.Grid(*cells, grid_columns=len(roots)), row_shares=[2, 5], name="comparison")
 
 
-def default_blueprint(roots=None) -> rrb.Blueprint:
+def default_blueprint(roots=None, *, active_tab: int = 0, inner_tab: int = 0) -> rrb.Blueprint:
     """The blueprint of docs/viewer.md: for the logger without a root (``roots=None``), or for
-    loggers under the given roots (e.g. ``("multi_point", "single_point")``)."""
+    loggers under the given roots (e.g. ``("multi_point", "single_point")``). ``active_tab`` (and,
+    within a method's tab, ``inner_tab``) choose the tab it opens on (0: the first; the others are
+    for scripts/check_viewer.py's screenshots)."""
     if not roots:
         tabs = _tabs()
     else:
@@ -112,11 +114,11 @@ def default_blueprint(roots=None) -> rrb.Blueprint:
             label = ROOT_LABELS.get(r, r)
             inner = _tabs(r, label)
             if len(roots) > 1:
-                tabs.append(rrb.Tabs(*inner, name=label))
+                tabs.append(rrb.Tabs(*inner, name=label, active_tab=inner_tab))
             else:
                 tabs.extend(inner)
     return rrb.Blueprint(
-        rrb.Tabs(*tabs, active_tab=0),
+        rrb.Tabs(*tabs, active_tab=active_tab),
         rrb.TimePanel(timeline="sim_time"),
         collapse_panels=False,
     )

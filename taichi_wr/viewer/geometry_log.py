@@ -54,7 +54,7 @@ def _scalars(rec, path: str, idx, values: np.ndarray) -> None:
     rec.send_columns(path, indexes=idx, columns=rr.Scalars.columns(scalars=np.asarray(values, dtype=np.float64)))
 
 
-def geometry_blueprint(roots: list[str]) -> rrb.Blueprint:
+def geometry_blueprint(roots: list[str], *, active_tab: int = 0) -> rrb.Blueprint:
     """One tab per yaw: the two profile views and distance functions beside the contact positions,
     Delta-r and roll along the lateral shift."""
     tabs = []
@@ -73,7 +73,7 @@ def geometry_blueprint(roots: list[str]) -> rrb.Blueprint:
         )
         tabs.append(rrb.Horizontal(views, series, column_shares=[3, 2], name=r))
     tabs.append(rrb.TextLogView(name="events", origin="/events"))
-    return rrb.Blueprint(rrb.Tabs(*tabs, active_tab=0), rrb.TimePanel(timeline=TIMELINE), collapse_panels=False)
+    return rrb.Blueprint(rrb.Tabs(*tabs, active_tab=active_tab), rrb.TimePanel(timeline=TIMELINE), collapse_panels=False)
 
 
 def log_geometry_study(rec: rr.RecordingStream, res, model) -> list[str]:
