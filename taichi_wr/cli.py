@@ -163,7 +163,6 @@ def _print_conicity(summary, out) -> None:
 def cmd_run(args, out) -> int:
     from taichi_wr.scene import load_scene  # noqa: PLC0415
     from taichi_wr.study import run_conicity, run_geometry  # noqa: PLC0415
-
     from taichi_wr.viewer.run_log import recording_options  # noqa: PLC0415
 
     overrides = [*args.override, *([f'job.arch="{args.arch}"'] if args.arch else [])]
