@@ -401,8 +401,8 @@ def test_a_derailment_is_a_text_entry_on_the_timeline(tmp_path):
     assert len(rec.events) == 1 and rec.events[0][0] == 0
     chunks = _chunks(path)
     ev = _table(chunks, "/kicked/events")  # no INFO entry at the end: the world stopped
-    assert ev.column("TextLog:text").to_pylist() == [["wheelset1 right: " + res.events()[0]["text"] + " (derailed); "
-                                                      "the world stopped"]]
+    where = f"wheelset{event['wheelset']} {event['side']}: "
+    assert ev.column("TextLog:text").to_pylist() == [[where + event["text"] + " (derailed); the world stopped"]]
     assert ev.column("TextLog:level").to_pylist() == [["ERROR"]]
     assert ev.column("sim_time").cast(pa.int64()).to_pylist() == [round(event["time_s"] * 1e9)]
     assert ev.column("distance_mm").to_pylist() == [round(event["distance_m"] * 1e3)]
