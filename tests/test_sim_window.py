@@ -37,8 +37,32 @@ def test_window_equals_every_point_in_the_transition(skin):
     np.testing.assert_array_equal(win0[:, :, WIN_POINTS], win0[:, :, WIN_SCANS] * 600)
     assert (win0[:, :, WIN_SCANS] >= 1000).all()
     assert (win1[:, :, WIN_SCANS] < 0.5 * win0[:, :, WIN_SCANS]).all()
-    assert win1[:, :, WIN_POINTS].sum() < 0.5 * win0[:, :, WIN_POINTS].sum()
+    # Work: at the default skin under half the full scans' (measured 0.2-0.3 on the R400 run, n = 600
+    # here), at 1 mm (a window of ~370 points of 600 on the hollow tread) still less.
+    share = 0.5 if skin < 5e-4 else 0.9
+    assert win1[:, :, WIN_POINTS].sum() < share * win0[:, :, WIN_POINTS].sum()
     np.testing.assert_array_equal(q1, q0)
     np.testing.assert_array_equal(qd1, qd0)
     np.testing.assert_array_equal(np.nan_to_num(r1.log), np.nan_to_num(r0.log))
     assert r0.log.shape[1] == 100
+
+
+def test_window_equals_every_point_when_points_come_onto_the_rail():
+    """A free conical wheelset on a sinusoidal alignment (the narrow test rail of sim_cases: wheel
+    points beyond the rail table's ends have no rail below them and come onto it as the wheelset
+    moves): 1200 steps with and without the window, bitwise. Regression: the window rule once
+    ignored such points, and the runs parted after 890 steps."""
+    import sim_cases as sc
+    from test_irregularities_sim import sinusoid_irregularity
+
+    results = []
+    for skin in (0.0, 1.25e-4):
+        sim = Simulation(sc.cone(0.05), sc.free_wheelset_vehicle(), sc.tangent_route(), speeds=10.0, distance=1.2,
+                         start=20.0, contact=sc.contact(kalker_factor=5.0),
+                         options=SimulationOptions(steps_per_launch=600, log_every=10, window_skin=skin),
+                         irregularity=sinusoid_irregularity(80.0))
+        res = sim.run()
+        results.append((sim.q.to_numpy(), np.nan_to_num(res.log), sim._work_arrays["win"].to_numpy()))
+    np.testing.assert_array_equal(results[1][0], results[0][0])
+    np.testing.assert_array_equal(results[1][1], results[0][1])
+    assert (results[1][2][:, :, WIN_SCANS] < 0.5 * results[0][2][:, :, WIN_SCANS]).all()

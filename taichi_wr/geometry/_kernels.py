@@ -841,10 +841,12 @@ def side_minimum_window(cm: ti.template(), w: ti.template(), rf: ti.template(), 
     The same minimum, index and parabola as :func:`side_minimum` over those points (no pruning:
     every gap is stored for :func:`side_contacts`). Also returns the first and last point whose
     gap is below ``skin`` [m] (-1 when none; on a full scan: below skin (1 + S_i), see below) and,
-    for a full scan (lo..hi every point), the rescan margins of the window that [first - WINDOW_DILATION, last + WINDOW_DILATION] makes: the
-    smallest m_i = (g_i - floor) / (2 (1 + S_i)) and m_i / K_i over the points outside it, floor =
+    for a full scan (lo..hi every point), the rescan margins of the window: the smallest
+    m_i = (g_i - floor) / (2 (1 + S_i)) and m_i / K_i over the points outside first..last (the
+    window's dilation points included), floor =
     (1 - WINDOW_BOUND_SHARE) skin, S_i the steepest rail slope within WINDOW_LATERAL_REACH of point
-    i (slope_near) and K_i its yaw sensitivity (yaw_sens); BIG when no point is outside.
+    i (slope_near) and K_i its yaw sensitivity (yaw_sens); a point with no rail below it counts
+    with half its distance d to the rail table (d / 2, d / (2 K_i)); BIG when no point is outside.
     Returns (dmin, index, t, first, last, margins vec2).
     """
     p = w.p
@@ -866,11 +868,9 @@ def side_minimum_window(cm: ti.template(), w: ti.template(), rf: ti.template(), 
     full = lo == 0 and hi == n - 1
     floor = (1.0 - WINDOW_BOUND_SHARE) * skin
     nv = ti.cast(cm.grid[p, k, GRID_N], ti.i32)
-    # Margins of the points left of the window (settled: more than WINDOW_DILATION + 1 points
-    # behind the scan, so known to be outside once `first` is found) and right of it (points
-    # more than WINDOW_DILATION after the latest in-skin point).
-    recent = ti.Matrix([[BIG, BIG]] * (WINDOW_DILATION + 1))
-    settled = ti.Vector([BIG, BIG])
+    # Margins of the points before the first in-skin point and after the last one. The window's
+    # dilation points are inside these sets: they are evaluated every step, but their neighbours
+    # outside the window must stay out of contact too, and the overlap regions must close inside.
     prefix = ti.Vector([BIG, BIG])
     suffix = ti.Vector([BIG, BIG])
     for i in range(lo, hi + 1):
@@ -894,7 +894,10 @@ def side_minimum_window(cm: ti.template(), w: ti.template(), rf: ti.template(), 
             best_q = qt
         in_skin = g < skin
         if full:
-            m = ti.Vector([BIG, BIG])
+            # A point with no rail below it keeps none while it cannot reach the rail table:
+            # across + K_i Y < its distance d to the table (d / 2 for each term).
+            d_edge = ti.max(q_lo - qt, qt - (q_lo + ti.cast(nv - 1, ti.f64) * cm.grid[p, k, GRID_DQ]))
+            m = ti.max(ti.Vector([0.5 * d_edge, 0.5 * d_edge / cm.yaw_sens[p, k, i]]), 0.0)
             if g < BIG:
                 j = ti.cast(ti.min(ti.max((qt - q_lo) * inv_dq, 0.0), ti.cast(nv - 1, ti.f64)), ti.i32)
                 slope1 = 1.0 + cm.slope_near[p, k, j]
@@ -904,15 +907,11 @@ def side_minimum_window(cm: ti.template(), w: ti.template(), rf: ti.template(), 
                 in_skin = g < skin * ti.min(slope1, 1.0 + WINDOW_SLOPE_CAP)
                 m1 = (g - floor) / (2.0 * slope1)
                 m = ti.Vector([m1, m1 / cm.yaw_sens[p, k, i]])
-            for c in ti.static(range(2)):
-                settled[c] = ti.min(settled[c], recent[WINDOW_DILATION, c])
-                for r in ti.static(range(WINDOW_DILATION, 0, -1)):
-                    recent[r, c] = recent[r - 1, c]
-                recent[0, c] = m[c]
-            if first < 0:
-                prefix = settled  # at the first in-skin point f: the points <= f - WINDOW_DILATION - 1
-            if last >= 0 and i > last + WINDOW_DILATION:
-                suffix = ti.min(suffix, m)
+            if not in_skin:
+                if first < 0:
+                    prefix = ti.min(prefix, m)
+                else:
+                    suffix = ti.min(suffix, m)
         if in_skin:
             if first < 0:
                 first = i
@@ -1069,12 +1068,14 @@ def wheel_contacts_window(cm: ti.template(), search: ti.template(), contact_out:
     from Python pass skin 0: every point, every call.
 
     The window is the span of points whose gap was below ``skin`` at the last full scan, widened by
-    WINDOW_DILATION points. A point i outside it had a gap g_i >= skin then, and its gap can have
+    WINDOW_DILATION points. A point i outside the in-skin span (the dilation points included: their
+    neighbours outside the window must stay out of contact too, and an overlap region must close
+    inside the window) had a gap g_i >= skin then, and its gap can have
     changed since by at most vertical + (1 + S_i)(across + K_i Y) (:func:`window_motion`; S_i the
     steepest rail slope within WINDOW_LATERAL_REACH of it, valid while across + K_max Y <= that
     reach and roll and yaw are within the rule's limits). The full scan stores the margins
-    M1 = min (g_i - floor) / (2 (1 + S_i)) and M2 = min (g_i - floor) / (2 (1 + S_i) K_i) over the
-    outside points, floor = (1 - WINDOW_BOUND_SHARE) skin; while vertical + across < M1 and Y < M2,
+    M1 = min (g_i - floor) / (2 (1 + S_i)) and M2 = min (g_i - floor) / (2 (1 + S_i) K_i) over
+    those points, floor = (1 - WINDOW_BOUND_SHARE) skin; while vertical + across < M1 and Y < M2,
     every outside gap is still above floor > 0 (vertical + (1 + S_i)(across + K_i Y) <=
     (1 + S_i)(vertical + across) + (1 + S_i) K_i Y < (g_i - floor) / 2 + (g_i - floor) / 2), so
     every point outside the window is out of contact and the window
