@@ -31,3 +31,27 @@ def taichi_runtime(request):
 @pytest.fixture(scope="session")
 def data_dir() -> Path:
     return DATA
+
+
+# Property-based tests (hypothesis): a bounded "ci" profile by default, a long one on request.
+# TAICHI_WR_FUZZ=long (or --hypothesis-profile=long) runs 20x the examples; see docs/failure_modes.md.
+try:
+    from datetime import timedelta
+
+    from hypothesis import HealthCheck, settings
+
+    # deadline: a hang (or a quadratic blow-up) fails the example; hypothesis re-runs a slow example
+    # before reporting it, so a noisy shared machine does not make it flaky.
+    _FUZZ_COMMON = dict(deadline=timedelta(seconds=20), derandomize=False, print_blob=True,
+                        suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture,
+                                               HealthCheck.data_too_large])
+    settings.register_profile("ci", max_examples=60, **_FUZZ_COMMON)
+    settings.register_profile("long", max_examples=1200, **_FUZZ_COMMON)
+    settings.load_profile("long" if os.environ.get("TAICHI_WR_FUZZ", "").lower() == "long" else "ci")
+except ImportError:  # pragma: no cover - hypothesis is in the test extra; the fuzz tests skip without it
+    pass
+
+
+def fuzz_long() -> bool:
+    """Whether the long fuzz / envelope profile was asked for (TAICHI_WR_FUZZ=long)."""
+    return os.environ.get("TAICHI_WR_FUZZ", "").lower() == "long"

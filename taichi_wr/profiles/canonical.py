@@ -38,6 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
+from taichi_wr._numbers import RESOLUTION_MM
 from taichi_wr.errors import ConfigError, ProfileError
 
 __all__ = ["MAX_SPAN_MM", "MIN_POINTS", "MIN_SPAN_MM", "RAIL_CROWN_RADIUS_MIN", "Profile", "ProfileWarning"]
@@ -48,6 +49,11 @@ MIN_POINTS = 20
 MIN_SPAN_MM = 5.0
 #: A lateral span above this [mm] suggests micrometres or wrong columns.
 MAX_SPAN_MM = 1000.0
+#: Largest magnitude of any coordinate [mm] (2 m, a rail in track coordinates is within 0.8 m):
+#: beyond it a value is damaged or in the wrong units.
+MAX_COORD_MM = 2000.0
+#: A height range above this [mm] is a spike or wrong units (a whole 60E1 rail is 172 mm tall).
+MAX_HEIGHT_RANGE_MM = 300.0
 
 _KINDS = ("wheel", "rail")
 
@@ -160,6 +166,8 @@ def _apply_bounds(path, y_file, arrays, bounds):
     if bounds is None:
         return arrays
     try:
+        if isinstance(bounds, (str, bytes)) or len(bounds) != 2:
+            raise TypeError
         lo, hi = (float(b) for b in bounds)
     except (TypeError, ValueError):
         raise ProfileError(path, f"bounds = {bounds!r}: expected (ymin_mm, ymax_mm)") from None
@@ -203,10 +211,36 @@ def _finalise(
     naming the line), conversion to canonical, plausibility (wheel flange on the low-u half;
     rail top not at an end).
     """
+    y_mm = np.asarray(y_mm, dtype=np.float64)
+    z_mm = np.asarray(z_mm, dtype=np.float64)
+    for coord, axis in ((y_mm, "lateral"), (z_mm, "vertical")):
+        big = np.flatnonzero(~(np.abs(coord) <= MAX_COORD_MM))
+        if big.size:
+            i = int(big[0])
+            raise ProfileError(
+                path,
+                f"{axis} coordinate {coord[i]:.6g} mm (after the file's options, units {units_hint}) is beyond "
+                f"+-{MAX_COORD_MM:g} mm: a damaged value or the wrong units",
+                line=_line_of(lines, i),
+            )
+    # Coordinates below any measuring resolution are 0: their differences are then never subnormal,
+    # whose arithmetic Taichi's flush-to-zero mode would change (taichi_wr._numbers).
+    y_mm = np.where(np.abs(y_mm) < RESOLUTION_MM, 0.0, y_mm)
+    z_mm = np.where(np.abs(z_mm) < RESOLUTION_MM, 0.0, z_mm)
     y_mm, z_mm, lines = _apply_bounds(path, lateral_sign * y_mm, [y_mm, z_mm, lines], bounds)
     after = " after bounds" if bounds is not None else ""
     if y_mm.size < MIN_POINTS:
         raise ProfileError(path, f"only {y_mm.size} points{after}; at least {MIN_POINTS} are needed")
+    height = float(z_mm.max() - z_mm.min())
+    if height > MAX_HEIGHT_RANGE_MM:
+        i = int(np.argmax(np.abs(z_mm - np.median(z_mm))))
+        raise ProfileError(
+            path,
+            f"the heights span {height:.6g} mm (units {units_hint}); a wheel or rail profile spans at most about "
+            f"{MAX_HEIGHT_RANGE_MM:g} mm: the point at line {_line_of(lines, i)} (z = {z_mm[i]:.6g} mm) is the "
+            "farthest off (a spike, a damaged value or the wrong units?)",
+            line=_line_of(lines, i),
+        )
     span = float(y_mm.max() - y_mm.min())
     if span < MIN_SPAN_MM:
         raise ProfileError(

@@ -25,44 +25,79 @@ from pathlib import Path
 
 import numpy as np
 
+from taichi_wr._numbers import decimal_comma, parse_decimal
 from taichi_wr.errors import ProfileError
-from taichi_wr.profiles.canonical import MIN_POINTS, Profile, _check_kind, _finalise
+from taichi_wr.profiles.canonical import MAX_COORD_MM, MIN_POINTS, Profile, _check_kind, _finalise
 
 __all__ = ["read_miniprof", "read_profile", "read_simpack", "read_xy", "write_contact_xy"]
 
 
 def _parse_number(token: str, path, line: int, what: str = "field") -> float:
-    try:
-        value = float(token)
-    except ValueError:
-        raise ProfileError(path, f"non-numeric {what} {token!r}", line=line) from None
+    """A finite ASCII decimal (taichi_wr._numbers: no ``1_0``, no non-ASCII digits), subnormals as 0."""
+    value = parse_decimal(token)
+    if value is None:
+        hint = ""
+        if decimal_comma(token):
+            hint = " (a decimal comma? write numbers with a decimal point)"
+        raise ProfileError(path, f"non-numeric {what} {token!r}{hint}", line=line)
     if not math.isfinite(value):
         raise ProfileError(path, f"{what} {token!r} is NaN or infinite", line=line)
+    if abs(value) > _MAX_NUMBER:
+        raise ProfileError(path, f"{what} {token!r}: magnitude beyond {_MAX_NUMBER:g}, a damaged value", line=line)
     return value
+
+
+#: No number in a profile file is larger (in any unit); larger ones would overflow the arithmetic
+#: of the options and checks before the coordinate range check of the canonical form.
+_MAX_NUMBER = 1e15
+
+
+def _is_file(path) -> bool:
+    """``Path(path).is_file()``, with a path the system cannot even look up (a 300-character name,
+    a NUL byte) reported as a ProfileError instead of an OSError."""
+    try:
+        return Path(path).is_file()
+    except (OSError, ValueError) as exc:
+        raise ProfileError(path, f"cannot open the file ({getattr(exc, 'strerror', None) or exc})") from None
 
 
 def _read_text(path) -> list[str]:
     p = Path(path)
-    if not p.is_file():
+    if not _is_file(p):
         raise ProfileError(path, "file not found")
-    return p.read_bytes().decode("utf-8", errors="replace").splitlines()
+    try:
+        raw = p.read_bytes()
+    except OSError as exc:
+        raise ProfileError(path, f"cannot read the file ({exc.strerror or exc})") from None
+    if raw.startswith((b"\xff\xfe", b"\xfe\xff")):
+        raise ProfileError(path, "the file is UTF-16 text; save it as UTF-8 (or ASCII)")
+    if b"\x00" in raw:
+        raise ProfileError(path, "the file holds NUL bytes: a binary file, not a text profile")
+    # utf-8-sig: a byte-order mark (as some Windows editors write) is not part of line 1.
+    return raw.decode("utf-8-sig", errors="replace").splitlines()
 
 
 _SPLIT = re.compile(r"[\s,;]+")
 
 
-def _split_fields(text: str, delimiter: str | None = None) -> list[str]:
+def _split_fields(text: str, delimiter: str | None = None, path=None, line: int | None = None) -> list[str]:
+    """The fields of a data line. Default: any run of whitespace, commas or semicolons separates;
+    a line whose fields would be split at a decimal comma (``1,5 2,5`` or ``1,5;2,5``) is rejected
+    rather than read as four columns."""
     if delimiter is None:
-        return [t for t in _SPLIT.split(text.strip()) if t]
+        stripped = text.strip()
+        if path is not None and re.search(r"[\s;]", stripped):
+            for tok in re.split(r"[\s;]+", stripped):
+                if decimal_comma(tok):
+                    raise ProfileError(
+                        path, f"{tok!r} looks like a number with a decimal comma; write numbers with a decimal "
+                        "point (a comma separates fields)", line=line)
+        return [t for t in _SPLIT.split(stripped) if t]
     return [t.strip() for t in text.strip().split(delimiter) if t.strip()]
 
 
 def _looks_numeric(fields: Sequence[str]) -> bool:
-    try:
-        [float(f) for f in fields]
-    except ValueError:
-        return False
-    return len(fields) >= 2
+    return len(fields) >= 2 and all(parse_decimal(f) is not None for f in fields)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -100,6 +135,38 @@ _SIMPACK_NUMERIC = {
     "units.len.f": 1000.0,
     "units.ang.f": 1.0,
 }
+
+
+#: Accepted ranges of SIMPACK's numeric options (values outside are damaged files or unit mix-ups
+#: that would otherwise reach math/SciPy as overflows): units.len.f from km (1e-3) to um (1e6) per
+#: metre, units.ang.f from 1e-3 to 1e7 per radian (rad 1, deg 57.3, mrad 1000, urad 1e6).
+_UNITS_LEN_RANGE = (1e-3, 1e6)
+_UNITS_ANG_RANGE = (1e-3, 1e7)
+
+
+def _check_simpack_options(path, opts: dict, opt_lines: dict) -> None:
+    """Range checks of the spline options (lengths in the file's units, converted to mm to compare)."""
+
+    def fail(key, expected):
+        raise ProfileError(path, f"option {key} = {opts[key]!r}: expected {expected}", line=opt_lines.get(key))
+
+    for key, (lo, hi) in (("units.len.f", _UNITS_LEN_RANGE), ("units.ang.f", _UNITS_ANG_RANGE)):
+        if not lo <= opts[key] <= hi:
+            fail(key, f"a unit factor {lo:g} .. {hi:g} (file units per {'metre' if key == 'units.len.f' else 'radian'})")
+    mm = 1000.0 / opts["units.len.f"]  # mm per file length unit
+    for key in ("shift.y", "shift.z"):
+        if abs(opts[key]) * mm > MAX_COORD_MM:
+            fail(key, f"|shift| <= {MAX_COORD_MM:g} mm ({MAX_COORD_MM / mm:g} in the file's length unit)")
+    if not 0.0 <= opts["point.dist.min"] * mm <= 100.0:
+        fail("point.dist.min", f"0 .. 100 mm ({100.0 / mm:g} in the file's length unit)")
+    if abs(opts["rotate"] / opts["units.ang.f"]) > 2.0 * math.pi:
+        fail("rotate", f"|angle| <= 2 pi rad ({2.0 * math.pi * opts['units.ang.f']:g} in the file's angle unit, "
+                       f"units.ang.f = {opts['units.ang.f']:g})")
+    for key in ("mirror.y", "mirror.z", "inversion"):
+        if opts[key] not in (0.0, 1.0):
+            fail(key, "0 (no) or 1 (yes)")
+    if opts["approx.smooth"] < 0.0:
+        fail("approx.smooth", "a smoothing value >= 0")
 
 
 def read_simpack(path, *, kind: str | None = None, bounds=None, name: str | None = None, trim: bool = False) -> Profile:
@@ -144,6 +211,7 @@ def read_simpack(path, *, kind: str | None = None, bounds=None, name: str | None
     block = None
     header_type: tuple[int, int] | None = None
     opts = dict(_SIMPACK_NUMERIC)
+    opt_lines: dict[str, int] = {}
     ys: list[float] = []
     zs: list[float] = []
     lns: list[int] = []
@@ -166,7 +234,7 @@ def read_simpack(path, *, kind: str | None = None, bounds=None, name: str | None
         if block != "point" and re.fullmatch(r"[a-z0-9_.]+\.(begin|end)", low):
             continue  # another block of the SIMPACK format: not needed for the profile
         if block == "point":
-            fields = _split_fields(line)
+            fields = _split_fields(line, None, path, lineno)
             if len(fields) < 2:
                 raise ProfileError(path, f"point line needs 2 numbers (y z), got {line!r}", line=lineno)
             if len(fields) > 3:
@@ -189,6 +257,7 @@ def read_simpack(path, *, kind: str | None = None, bounds=None, name: str | None
             header_type = (int(_parse_number(value, path, lineno, "header type")), lineno)
         elif block == "spline" and key in opts:
             opts[key] = _parse_number(value, path, lineno, f"option {key}")
+            opt_lines[key] = lineno
 
     if not saw_points:
         raise ProfileError(path, "no point.begin .. point.end block: is this a SIMPACK profile?")
@@ -208,8 +277,7 @@ def read_simpack(path, *, kind: str | None = None, bounds=None, name: str | None
     elif kind is None:
         raise ProfileError(path, "no header type (0 rail / 1 wheel): pass kind='wheel' or kind='rail'")
     kind = _check_kind(kind, path)
-    if opts["units.len.f"] <= 0.0 or opts["units.ang.f"] <= 0.0:
-        raise ProfileError(path, "units.len.f and units.ang.f must be positive")
+    _check_simpack_options(path, opts, opt_lines)
 
     y = np.asarray(ys, dtype=np.float64)
     z = np.asarray(zs, dtype=np.float64)
@@ -325,10 +393,10 @@ def read_miniprof(
             )
     kind = _check_kind(kind, path)
 
-    def data_fields(line: str):
+    def data_fields(line: str, lineno: int | None = None):
         s = line.strip()
         s = s.removeprefix('"')
-        return _split_fields(s)
+        return _split_fields(s, None, path if lineno is not None else None, lineno)
 
     first_data = None
     for idx, raw in enumerate(text):
@@ -352,7 +420,7 @@ def read_miniprof(
         if not raw.strip():
             continue
         lineno = idx + 1
-        fields = data_fields(raw)
+        fields = data_fields(raw, lineno)
         if len(fields) < 2:
             raise ProfileError(path, f"data line needs 2 numbers (x y), got {raw.strip()!r}", line=lineno)
         xs.append(_parse_number(fields[0], path, lineno, "x value"))
@@ -443,8 +511,14 @@ def read_xy(
         raise ProfileError(path, f"flange_side = {flange_side!r}: expected 'negative' or 'positive'")
     if not isinstance(z_up, (bool, np.bool_)):
         raise ProfileError(path, f"z_up = {z_up!r}: expected True or False (it is never guessed)")
-    if not isinstance(skip_header, int) or skip_header < 0:
+    if isinstance(skip_header, bool) or not isinstance(skip_header, int) or skip_header < 0:
         raise ProfileError(path, f"skip_header = {skip_header!r}: expected an integer >= 0")
+    if delimiter is not None and not (
+        isinstance(delimiter, str) and len(delimiter) == 1 and delimiter in _DELIMITERS
+    ):
+        raise ProfileError(
+            path, f"delimiter = {delimiter!r}: expected one character of {' '.join(repr(d) for d in _DELIMITERS)} "
+            "(or none: any run of whitespace, commas or semicolons)")
     text = _read_text(path)
     ys: list[float] = []
     zs: list[float] = []
@@ -454,7 +528,7 @@ def read_xy(
         if not s or s[0] in "#%!":
             continue
         lineno = idx + 1
-        fields = _split_fields(s, delimiter)
+        fields = _split_fields(s, delimiter, path, lineno)
         if len(fields) < 2:
             raise ProfileError(path, f"line needs 2 columns (y z), got {s!r}", line=lineno)
         ys.append(_parse_number(fields[0], path, lineno, "y value"))
@@ -479,6 +553,11 @@ def read_xy(
         name=name,
         trim=trim,
     )
+
+
+#: Column separators a plain y-z file may use (a digit, a letter, '.', '+', '-' or a line break
+#: would split the numbers themselves).
+_DELIMITERS = (",", ";", "\t", " ", "|", ":")
 
 
 _SUFFIX_READERS = {
@@ -506,7 +585,7 @@ def read_profile(path, *, kind: str | None = None, **options) -> Profile:
         ProfileError: missing file or unknown suffix (and everything the reader raises).
     """
     p = Path(str(path))
-    if not p.is_file():
+    if not _is_file(p):
         raise ProfileError(path, "file not found")
     suffix = p.suffix.lower()
     reader = _SUFFIX_READERS.get(suffix)

@@ -29,6 +29,11 @@ __all__ = ["ProfileSpline", "WheelPoints", "discretise_wheel"]
 # ---------------------------------------------------------------------------------------------
 
 
+#: Largest distance [m] a smoothing spline may depart from the profile's points (0.1 mm): measured
+#: profiles are noisy by a few micrometres; a fit further off changes the contact geometry itself.
+MAX_SMOOTHING_DEVIATION = 1e-4
+
+
 class ProfileSpline:
     """A C2 cubic spline through a profile, with slope and curvature.
 
@@ -63,7 +68,24 @@ class ProfileSpline:
             self._d = (spl, spl.derivative(1), spl.derivative(2))
             self._breaks_mm = np.asarray(spl.x)
         else:
-            bs = make_smoothing_spline(u_mm, h_mm, lam=smoothing)
+            try:
+                with np.errstate(all="ignore"):  # an overflow shows as non-finite values, checked next
+                    bs = make_smoothing_spline(u_mm, h_mm, lam=smoothing)
+                    fit = bs(u_mm)
+                finite = bool(np.all(np.isfinite(fit)) and np.all(np.isfinite(bs.c)))
+            except (ValueError, np.linalg.LinAlgError):  # SciPy's own overflow ("must not contain infs")
+                finite = False
+            if not finite:
+                raise ConfigError(f"smoothing = {smoothing!r}: the smoothing spline of {profile.name or profile.source} "
+                                  "overflows (non-finite values); use a smaller value")
+            dev = np.abs(fit - h_mm)
+            i = int(np.argmax(dev))
+            if dev[i] > MAX_SMOOTHING_DEVIATION * 1e3:
+                raise ConfigError(
+                    f"smoothing = {smoothing!r}: the spline of {profile.name or profile.source} departs "
+                    f"{dev[i]:.3g} mm from its points (at u = {u_mm[i]:.4g} mm); more than "
+                    f"{MAX_SMOOTHING_DEVIATION * 1e3:g} mm flattens the profile (a flange toward a line): use a smaller value"
+                )
             self._d = (bs, bs.derivative(1), bs.derivative(2))
             self._breaks_mm = np.unique(bs.t[3:-3])
         self.u_min = profile.u_min

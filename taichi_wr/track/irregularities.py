@@ -39,6 +39,7 @@ from pathlib import Path
 
 import numpy as np
 
+from taichi_wr._numbers import parse_decimal
 from taichi_wr.errors import ConfigError
 
 CHANNELS = ("vertical", "alignment", "cross_level", "gauge")
@@ -72,6 +73,7 @@ SOURCES = ("none", "german-low", "german-high", *(f"fra-{k}" for k in FRA), "fil
 SPECTRA = tuple(s for s in SOURCES if s not in ("none", "file"))
 
 MAX_FILE_MAGNITUDE_MM = 50.0  # larger values in a measured file are taken as a unit or data error
+MAX_FILE_DISTANCE_M = 1.0e7  # 10 000 km: a larger distance is a damaged value (and loses the mm resolution of f64)
 _LONG_WAVE_FACTOR = 10.0  # generation length >= 10 x the longest wavelength (frequency resolution)
 
 
@@ -445,12 +447,14 @@ def read_irregularity_file(path) -> tuple[np.ndarray, np.ndarray]:
     not strictly increasing, |value| > 50 mm (a unit error, most likely), fewer than two rows.
     """
     p = Path(path)
-    if not p.is_file():
-        raise ConfigError(f"{p}: irregularity file not found")
     try:
-        text = p.read_text(encoding="utf-8")
+        if not p.is_file():
+            raise ConfigError(f"{p}: irregularity file not found")
+        text = p.read_text(encoding="utf-8-sig")  # -sig: a byte-order mark is not part of the header
     except UnicodeDecodeError:
         raise ConfigError(f"{p}: not a UTF-8 text file") from None
+    except (OSError, ValueError) as exc:  # e.g. a file name longer than the file system allows
+        raise ConfigError(f"{p}: cannot read the file ({getattr(exc, 'strerror', None) or exc})") from None
     header, names, kind, cols, rows, lines = None, None, None, None, [], []
     for lineno, raw in enumerate(text.splitlines(), start=1):
         line = raw.strip()
@@ -473,14 +477,18 @@ def read_irregularity_file(path) -> tuple[np.ndarray, np.ndarray]:
             raise ConfigError(f"{p}:{lineno}: expected {len(names)} fields (as the header), got {len(fields)}")
         row = []
         for c in cols:
-            try:
-                value = float(fields[c])
-            except ValueError:
+            value = parse_decimal(fields[c])  # strict: no "1_0", no non-ASCII digits
+            if value is None:
                 raise ConfigError(
                     f"{p}:{lineno}: column {names[c]!r} (field {c + 1}): not a number: {fields[c]!r}"
-                ) from None
+                )
             if not math.isfinite(value):
                 raise ConfigError(f"{p}:{lineno}: column {names[c]!r} (field {c + 1}): not a finite number: {fields[c]!r}")
+            if c == cols[0] and abs(value) > MAX_FILE_DISTANCE_M:
+                raise ConfigError(
+                    f"{p}:{lineno}: column {names[c]!r} (field {c + 1}): |{value:g}| m > {MAX_FILE_DISTANCE_M:g} m "
+                    "(expected a distance along the track in m)"
+                )
             if c != cols[0] and abs(value) > MAX_FILE_MAGNITUDE_MM:
                 raise ConfigError(
                     f"{p}:{lineno}: column {names[c]!r} (field {c + 1}): |{value:g}| mm > {MAX_FILE_MAGNITUDE_MM:g} mm "
