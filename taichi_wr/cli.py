@@ -67,13 +67,13 @@ def _bounds(text, what):
 
 def _scene_data(args) -> tuple[dict, str]:
     """Scene data (as from TOML) from --scene plus the command-line options."""
-    from taichi_wr.scene import load_scene, tomllib  # noqa: PLC0415
+    from taichi_wr.scene import load_scene, read_scene_toml  # noqa: PLC0415
 
     data: dict = {}
     path = ""
     if args.scene:
         load_scene(args.scene)  # validate the file first: errors name it
-        data = tomllib.loads(Path(args.scene).read_text(encoding="utf-8"))
+        data = read_scene_toml(args.scene)
         path = args.scene
     prof = data.setdefault("profiles", {})
     for key in ("wheel", "rail", "wheel_left", "wheel_right", "rail_left", "rail_right"):
@@ -82,16 +82,35 @@ def _scene_data(args) -> tuple[dict, str]:
             prof[key] = str(Path(value).resolve()) if path else value
     wopt = prof.setdefault("wheel_options", {})
     ropt = prof.setdefault("rail_options", {})
+    from taichi_wr.io import profile_format  # noqa: PLC0415
+
+    def plain(kind):
+        """Whether any file of this kind is a plain y-z file (the options below apply to those only)."""
+        files = {prof.get(f"{kind}_left") or prof.get(kind), prof.get(f"{kind}_right") or prof.get(kind)} - {None, ""}
+        return not files or any(profile_format(f) == "xy" for f in files)
+
+    def plain_option(option, kind, opts, key, value):
+        if plain(kind):
+            opts[key] = value
+        else:  # told, not silently ignored (a scene file's reader options are checked strictly instead)
+            print(f"taichi-wr: warning: {option} applies to plain y-z files only; ignored for the {kind} file(s)",
+                  file=sys.stderr)
+
     if args.units:
-        wopt["units"] = ropt["units"] = args.units
+        if not plain("wheel") and not plain("rail"):
+            print("taichi-wr: warning: --units applies to plain y-z files only; ignored (no such file given)",
+                  file=sys.stderr)
+        for kind, opts in (("wheel", wopt), ("rail", ropt)):
+            if plain(kind):
+                opts["units"] = args.units
     if args.wheel_z:
-        wopt["z_up"] = args.wheel_z == "up"
+        plain_option("--wheel-z", "wheel", wopt, "z_up", args.wheel_z == "up")
     if args.rail_z:
-        ropt["z_up"] = args.rail_z == "up"
+        plain_option("--rail-z", "rail", ropt, "z_up", args.rail_z == "up")
     if args.wheel_flange_side:
-        wopt["flange_side"] = args.wheel_flange_side
+        plain_option("--wheel-flange-side", "wheel", wopt, "flange_side", args.wheel_flange_side)
     if args.rail_gauge_side:
-        ropt["flange_side"] = args.rail_gauge_side
+        plain_option("--rail-gauge-side", "rail", ropt, "flange_side", args.rail_gauge_side)
     if args.wheel_bounds:
         wopt["bounds"] = _bounds(args.wheel_bounds, "--wheel-bounds")
     if args.rail_bounds:
@@ -151,7 +170,7 @@ def cmd_run(args, out) -> int:
 
     overrides = [*args.override, *([f'job.arch="{args.arch}"'] if args.arch else [])]
     scene = load_scene(args.scene, overrides)
-    out_dir = Path(args.out) if args.out else scene.output_dir()
+    out_dir = Path(args.out) if args.out else scene.output_dir(allow_outside=args.allow_outside_output)
     if scene.job.kind == "dynamics":
         from taichi_wr.dynamics import print_dynamics, run_dynamics  # noqa: PLC0415
 
@@ -239,6 +258,9 @@ def build_parser() -> argparse.ArgumentParser:
                      help="change one scene value, e.g. -o contact.single_point=true (repeatable)")
     run.add_argument("--out", help="output folder (default out/<job.name>)")
     run.add_argument("--arch", choices=("cpu", "cuda"), help="Taichi arch (overrides job.arch)")
+    run.add_argument("--allow-outside-output", action="store_true",
+                     help="let the scene's [output] dir lie outside the working folder (scene files are data: by "
+                          "default they may only write below it; --out DIR is always allowed)")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
     run.add_argument("--single-point", action="store_true",
                      help="dynamics scenes: the classic single-point method only (default: multi-point, with "

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from taichi_wr.errors import ConfigError
+from taichi_wr.errors import ConfigError, did_you_mean
 from taichi_wr.mechanics import ContactParameters
 from taichi_wr.scene import Scene
 
@@ -33,7 +33,8 @@ def vehicle_from_scene(scene: Scene):
     values = {}
     for key, value in scene.vehicle.overrides.items():
         if key not in names:
-            raise ConfigError(f"[vehicle] overrides: unknown parameter {key!r}; expected one of: {', '.join(sorted(names))}")
+            raise ConfigError(f"[vehicle] overrides: unknown parameter {key!r}{did_you_mean(key, names)}; "
+                              f"expected one of: {', '.join(sorted(names))}")
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
             raise ConfigError(f"[vehicle] overrides.{key} = {value!r}: expected a finite number (SI units)")
         values[key] = float(value)
@@ -52,11 +53,37 @@ def contact_parameters(scene: Scene) -> ContactParameters:
     )
 
 
+def check_simulation(scene: Scene, methods: tuple = (False,)):
+    """The :class:`SimulationOptions` of ``[simulation]``, after its range checks (no Taichi)."""
+    from taichi_wr.sim.simulate import SimulationOptions  # noqa: PLC0415
+
+    sim = scene.simulation
+    if not (0.0 < sim.speed_kmh <= 500.0):
+        raise ConfigError(f"[simulation] speed_kmh = {sim.speed_kmh!r}: expected a speed in (0, 500] km/h")
+    if not (0.0 < sim.distance_m <= 1e5):
+        raise ConfigError(f"[simulation] distance_m = {sim.distance_m!r}: expected (0, 1e5] m")
+    if not (0.0 < sim.derail_lift_mm < 50.0):
+        raise ConfigError(f"[simulation] derail_lift_mm = {sim.derail_lift_mm!r}: expected (0, 50) mm")
+    if not (0.0 <= sim.start_m <= 1e5):
+        raise ConfigError(f"[simulation] start_m = {sim.start_m!r}: expected 0 (default) .. 1e5 m")
+    try:
+        return SimulationOptions(
+            dt=sim.dt_s,
+            steps_per_launch=sim.steps_per_launch,
+            log_every=sim.log_every,
+            single_point=tuple(methods),
+            normal_law=scene.contact.normal_law,
+            lift_limit=sim.derail_lift_mm * 1e-3,
+        )
+    except ConfigError as exc:  # name the scene keys (dt_s, ...) rather than the option fields
+        raise ConfigError(f"[simulation] {exc}") from None
+
+
 def build_simulation(scene: Scene, *, single_point: bool | None = None, compare: bool | None = None):
     """(Simulation, method flags per world) for a dynamics scene."""
     from taichi_wr import _runtime  # noqa: PLC0415
     from taichi_wr.io import build_model  # noqa: PLC0415
-    from taichi_wr.sim.simulate import Simulation, SimulationOptions  # noqa: PLC0415
+    from taichi_wr.sim.simulate import Simulation  # noqa: PLC0415
     from taichi_wr.track.route import Route  # noqa: PLC0415
 
     if scene.job.kind != "dynamics":
@@ -65,20 +92,7 @@ def build_simulation(scene: Scene, *, single_point: bool | None = None, compare:
     single = sim.single_point if single_point is None else bool(single_point)
     both = (sim.compare_single_point if compare is None else bool(compare)) and not single
     methods = (False, True) if both else (single,)
-    if not (0.0 < sim.speed_kmh <= 500.0):
-        raise ConfigError(f"[simulation] speed_kmh = {sim.speed_kmh!r}: expected a speed in (0, 500] km/h")
-    if not (0.0 < sim.distance_m <= 1e5):
-        raise ConfigError(f"[simulation] distance_m = {sim.distance_m!r}: expected (0, 1e5] m")
-    if not (0.0 < sim.derail_lift_mm < 50.0):
-        raise ConfigError(f"[simulation] derail_lift_mm = {sim.derail_lift_mm!r}: expected (0, 50) mm")
-    options = SimulationOptions(
-        dt=sim.dt_s,
-        steps_per_launch=sim.steps_per_launch,
-        log_every=sim.log_every,
-        single_point=tuple(methods),
-        normal_law=scene.contact.normal_law,
-        lift_limit=sim.derail_lift_mm * 1e-3,
-    )
+    options = check_simulation(scene, tuple(methods))
     _runtime.init(scene.job.arch)
     model, _ = build_model(scene)
     route = Route(scene.route)

@@ -28,3 +28,11 @@ class ProfileError(TaichiWRError, ValueError):
 
 class SolverError(TaichiWRError, RuntimeError):
     """A numerical procedure that could not do its job (e.g. no bracket for the roll iteration)."""
+
+
+def did_you_mean(name: object, choices) -> str:
+    """`` (did you mean 'x'?)`` for the closest of ``choices`` to an unknown ``name``, or ``""``."""
+    import difflib  # noqa: PLC0415 - only on the error path
+
+    close = difflib.get_close_matches(str(name), [str(c) for c in choices], n=1, cutoff=0.6)
+    return f" (did you mean {close[0]!r}?)" if close else ""

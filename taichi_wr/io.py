@@ -22,13 +22,15 @@ import math
 from pathlib import Path
 from typing import NamedTuple
 
-from taichi_wr.errors import ConfigError
+import numpy as np
+
+from taichi_wr.errors import ConfigError, did_you_mean
 from taichi_wr.geometry import ContactOptions, static_penetration
 from taichi_wr.layout import ContactModel, TrackLayout, build_contact_model, parse_rail_cant
 from taichi_wr.profiles import read_profile
 from taichi_wr.scene import Scene
 
-__all__ = ["SceneModel", "build_layout", "build_model", "contact_options", "load_profiles", "make_model"]
+__all__ = ["SceneModel", "build_layout", "build_model", "check_scene", "contact_options", "load_profiles", "make_model"]
 
 
 _TRACK_RANGES_MM = {
@@ -88,7 +90,8 @@ def _reader_options(options: dict, where: str, path: Path) -> dict:
     out = {}
     for key, value in options.items():
         if key not in _READER_OPTIONS:
-            raise ConfigError(f"{where}: unknown profile reader option {key!r}; expected one of: {', '.join(sorted(_READER_OPTIONS))}")
+            raise ConfigError(f"{where}: unknown profile reader option {key!r}{did_you_mean(key, _READER_OPTIONS)}; "
+                              f"expected one of: {', '.join(sorted(_READER_OPTIONS))}")
         applies, kind = _READER_OPTIONS[key]
         bad = not isinstance(value, kind) or (kind is int and isinstance(value, bool))
         if key == "bounds":
@@ -101,6 +104,80 @@ def _reader_options(options: dict, where: str, path: Path) -> dict:
         if applies in ("all", fmt):
             out[key] = tuple(value) if key == "bounds" else value
     return out
+
+
+_FORMAT_NAMES = {"xy": "plain y-z", "simpack": "SIMPACK", "miniprof": "MiniProf"}
+
+
+def profile_format(path) -> str:
+    """The reader a profile file goes to by its suffix: "simpack", "miniprof" or "xy"."""
+    return _FORMAT_BY_SUFFIX.get(Path(str(path)).suffix.lower(), "xy")
+
+
+def check_reader_options(options: dict, where: str, files) -> None:
+    """Names, types and applicability of reader options for the files they are given for.
+
+    An option that applies to none of ``files``' formats (e.g. ``z_up`` for a SIMPACK file, which
+    states its own conventions) is an error rather than silently ignored.
+    """
+    files = [f for f in files if f]
+    formats = {profile_format(f) for f in files}
+    for f in files or [Path("x.txt")]:
+        _reader_options(options, where, Path(str(f)))  # names and types
+    if not files:
+        return
+    for key in options:
+        applies = _READER_OPTIONS[key][0]
+        if applies != "all" and applies not in formats:
+            kinds = " and ".join(sorted(_FORMAT_NAMES[f] for f in formats))
+            raise ConfigError(
+                f"{where}: {key} applies to {_FORMAT_NAMES[applies]} files only, not to the {kinds} file(s) given "
+                f"({', '.join(str(f) for f in files)}); remove it"
+            )
+
+
+def check_scene(scene: Scene) -> None:
+    """Check every section of a scene without reading a file or starting Taichi: ranges, names and
+    the reader options, also of sections the scene's job does not use (a geometry scene with a bad
+    [simulation] is a bad scene). Raises :class:`ConfigError` naming the key."""
+    from taichi_wr import dynamics  # noqa: PLC0415 - light (no Taichi), but imports vehicle and sim
+    from taichi_wr.study import parse_range, pose_grid  # noqa: PLC0415 - study imports this module
+
+    layout = build_layout(scene)
+    contact_options(scene, layout)
+    c = scene.contact
+    if not 2 <= c.n_points <= 100_000:
+        raise ConfigError(f"[contact] n_points = {c.n_points!r}: expected 2 .. 100000 wheel points")
+    for key in ("wheel_smoothing", "rail_smoothing"):
+        if getattr(c, key) < 0:
+            raise ConfigError(f"[contact] {key} = {getattr(c, key)!r}: expected >= 0 (0 = interpolating)")
+    if not 0.0 <= c.friction_coefficient <= 2.0:
+        raise ConfigError(f"[contact] friction_coefficient = {c.friction_coefficient!r}: expected 0 .. 2")
+    if not 0.0 < c.kalker_factor <= 10.0:
+        raise ConfigError(f"[contact] kalker_factor = {c.kalker_factor!r}: expected (0, 10] (1 = Kalker's coefficients)")
+    try:
+        dynamics.contact_parameters(scene)
+    except ConfigError as exc:
+        raise ConfigError(f"[contact] {exc}") from None
+    p = scene.profiles
+    check_reader_options(p.wheel_options, "[profiles] wheel_options",
+                         {p.wheel_left or p.wheel, p.wheel_right or p.wheel})
+    check_reader_options(p.rail_options, "[profiles] rail_options", {p.rail_left or p.rail, p.rail_right or p.rail})
+    if not scene.poses.file:
+        pose_grid(scene)
+    con = scene.conicity
+    if not (0 < con.y_step_mm <= 1.0 and 1.0 <= con.y_max_mm <= 50.0):
+        raise ConfigError("[conicity] y_step_mm must be in (0, 1] and y_max_mm in [1, 50]")
+    if con.e_mm < 0:
+        raise ConfigError(f"[conicity] e_mm = {con.e_mm!r}: expected > 0 mm (0 = the taping lines)")
+    if np.any(parse_range(con.amplitudes_mm, "[conicity] amplitudes_mm") <= 0):
+        raise ConfigError("[conicity] amplitudes_mm: amplitudes must be positive")
+    dynamics.check_simulation(scene)
+    try:
+        dynamics.vehicle_from_scene(scene)
+    except ConfigError as exc:
+        msg = str(exc)
+        raise ConfigError(msg if msg.startswith("[vehicle]") else f"[vehicle] overrides: {msg}") from None
 
 
 def load_profiles(scene: Scene):

@@ -30,12 +30,14 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 import sys
 import typing
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from taichi_wr.errors import ConfigError
+from taichi_wr._numbers import flush_subnormal
+from taichi_wr.errors import ConfigError, did_you_mean
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -288,8 +290,32 @@ class Scene:
             return p
         return Path(self.path).parent / p
 
-    def output_dir(self) -> Path:
-        return Path(self.output.dir) if self.output.dir else Path("out") / self.job.name
+    def output_dir(self, *, base=None, allow_outside: bool = False) -> Path:
+        """The output folder the scene asks for: ``[output] dir``, else ``out/<job.name>``.
+
+        Scene files are data from anywhere: the folder they name must lie inside ``base`` (default:
+        the working directory), so that a scene cannot make a run overwrite files elsewhere
+        (``dir = "/etc"``, ``dir = "../../x"``, ``name = "../x"``). ``allow_outside=True`` (the CLI's
+        ``--allow-outside-output``) lifts that; an explicit ``--out DIR`` is the user's own choice
+        and does not come through here.
+        """
+        out = Path(self.output.dir) if self.output.dir else Path("out") / self.job.name
+        if allow_outside:
+            return out
+        root = Path(os.path.abspath(base if base is not None else os.getcwd()))
+        try:
+            # Lexically (normpath, not resolve): a symlinked out/ of the user's own stays allowed.
+            Path(os.path.normpath(root / out)).relative_to(root)
+        except ValueError:
+            key = "[output] dir" if self.output.dir else "[job] name"
+            value = self.output.dir if self.output.dir else self.job.name
+            raise ConfigError(
+                f"{key} = {value!r}: the output folder {out} lies outside the working folder {root.resolve()}; "
+                "scene files may only write below it (use --out DIR, or --allow-outside-output)"
+            ) from None
+        except OSError as exc:
+            raise ConfigError(f"[output] dir: cannot use the output folder {out} ({exc.strerror or exc})") from None
+        return out
 
 
 _SECTION_TYPES = {
@@ -341,7 +367,9 @@ def _check_value(where: str, section: str, key: str, value, default):
     if isinstance(default, float):
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
             raise ConfigError(f"{where}: {name} = {value!r}: expected a finite number")
-        return float(value)
+        # A subnormal value reads as 0 once Taichi has set flush-to-zero for the process; read it as 0
+        # always, so that validation does not change when Taichi starts (taichi_wr._numbers).
+        return flush_subnormal(value)
     if isinstance(default, str):
         if section == "track" and key == "rail_cant" and isinstance(value, (int, float)) and not isinstance(value, bool):
             return str(value)
@@ -370,7 +398,8 @@ def _build_section(where: str, section: str, table) -> object:
     values = {}
     for key, value in table.items():
         if key not in names:
-            raise ConfigError(f"{where}: unknown key {key!r} in [{section}]; expected one of: {', '.join(names)}")
+            raise ConfigError(f"{where}: unknown key {key!r} in [{section}]{did_you_mean(key, names)}; "
+                              f"expected one of: {', '.join(names)}")
         values[key] = _check_value(where, section, key, value, getattr(defaults, key))
     try:
         return cls(**values)
@@ -378,16 +407,35 @@ def _build_section(where: str, section: str, table) -> object:
         raise ConfigError(f"{where}: [{section}] {exc}") from None
 
 
-def scene_from_dict(data: dict, where: str = "<scene>", path: str = "") -> Scene:
-    """Build a :class:`Scene` from parsed TOML data, rejecting unknown tables and keys."""
+def scene_from_dict(data: dict, where: str = "<scene>", path: str = "", *, validate: bool = True) -> Scene:
+    """Build a :class:`Scene` from parsed TOML data, rejecting unknown tables and keys.
+
+    ``validate`` (default): also check every section's ranges and names, including the sections
+    the job does not use (:func:`taichi_wr.io.check_scene`; no file is read), so that a scene is
+    valid or invalid as a whole, whatever its job.
+    """
     if not isinstance(data, dict):
         raise ConfigError(f"{where}: expected a TOML table at the top level")
     sections = {}
     for name, table in data.items():
         if name not in _SECTION_TYPES:
-            raise ConfigError(f"{where}: unknown table [{name}]; expected one of: {', '.join(_SECTION_TYPES)}")
+            raise ConfigError(f"{where}: unknown table [{name}]{did_you_mean(name, _SECTION_TYPES)}; "
+                              f"expected one of: {', '.join(_SECTION_TYPES)}")
         sections[name] = _build_section(where, name, table)
-    return Scene(**sections, path=path)
+    scene = Scene(**sections, path=path)
+    name = scene.job.name
+    if not name or name in (".", "..") or any(ch in name for ch in "/\\\0"):
+        raise ConfigError(f"{where}: [job] name = {name!r}: expected a plain name (no path separators; it names "
+                          "the output folder out/<name>)")
+    if validate:
+        from taichi_wr.io import check_scene  # noqa: PLC0415 - io imports this module
+
+        try:
+            check_scene(scene)
+        except ConfigError as exc:
+            msg = str(exc)
+            raise ConfigError(msg if msg.startswith(where) else f"{where}: {msg}") from None
+    return scene
 
 
 def apply_overrides(data: dict, overrides, where: str = "-o") -> dict:
@@ -412,16 +460,30 @@ def apply_overrides(data: dict, overrides, where: str = "-o") -> dict:
     return data
 
 
+def read_scene_toml(path) -> dict:
+    """The TOML data of a scene file (UTF-8, a byte-order mark allowed); errors name the file."""
+    p = Path(path)
+    try:
+        if not p.is_file():
+            raise ConfigError(f"{path}: scene file not found")
+        raw = p.read_bytes()
+    except (OSError, ValueError) as exc:  # a name too long for the file system, a NUL in the name
+        raise ConfigError(f"{path}: cannot read the scene file ({getattr(exc, 'strerror', None) or exc})") from None
+    try:
+        text = raw.decode("utf-8-sig")  # -sig: a byte-order mark (Windows editors) is not TOML
+    except UnicodeDecodeError:
+        raise ConfigError(f"{path}: not a UTF-8 text file") from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path}: not valid TOML ({exc})") from None
+    except RecursionError:  # deeply nested arrays/tables
+        raise ConfigError(f"{path}: not valid TOML (nested too deeply)") from None
+
+
 def load_scene(path, overrides=()) -> Scene:
     """Read a scene TOML file (and dotted overrides) into a :class:`Scene`."""
     p = Path(path)
-    if not p.is_file():
-        raise ConfigError(f"{path}: scene file not found")
-    try:
-        data = tomllib.loads(p.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{path}: not valid TOML ({exc})") from None
-    except UnicodeDecodeError:
-        raise ConfigError(f"{path}: not a UTF-8 text file") from None
+    data = read_scene_toml(p)
     data = apply_overrides(data, overrides)
     return scene_from_dict(data, where=str(path), path=str(p))

@@ -206,23 +206,14 @@ def _finalise(
             that contains the highest point (a wheel's flange tip, a rail's top), cutting folds
             such as undercut gauge faces, measured flange backs or vertical flanks (warned).
 
-    Order: bounds, point count, span (units), consecutive exact duplicates (dropped, warned),
+    Order: coordinates below 1e-12 mm read as 0, bounds, point count, span (units), coordinate
+    magnitude (<= MAX_COORD_MM) and height range (<= MAX_HEIGHT_RANGE_MM: spikes), consecutive exact duplicates (dropped, warned),
     direction (a decreasing file is reversed), vertical segments and back-tracking (rejected,
     naming the line), conversion to canonical, plausibility (wheel flange on the low-u half;
     rail top not at an end).
     """
     y_mm = np.asarray(y_mm, dtype=np.float64)
     z_mm = np.asarray(z_mm, dtype=np.float64)
-    for coord, axis in ((y_mm, "lateral"), (z_mm, "vertical")):
-        big = np.flatnonzero(~(np.abs(coord) <= MAX_COORD_MM))
-        if big.size:
-            i = int(big[0])
-            raise ProfileError(
-                path,
-                f"{axis} coordinate {coord[i]:.6g} mm (after the file's options, units {units_hint}) is beyond "
-                f"+-{MAX_COORD_MM:g} mm: a damaged value or the wrong units",
-                line=_line_of(lines, i),
-            )
     # Coordinates below any measuring resolution are 0: their differences are then never subnormal,
     # whose arithmetic Taichi's flush-to-zero mode would change (taichi_wr._numbers).
     y_mm = np.where(np.abs(y_mm) < RESOLUTION_MM, 0.0, y_mm)
@@ -231,16 +222,6 @@ def _finalise(
     after = " after bounds" if bounds is not None else ""
     if y_mm.size < MIN_POINTS:
         raise ProfileError(path, f"only {y_mm.size} points{after}; at least {MIN_POINTS} are needed")
-    height = float(z_mm.max() - z_mm.min())
-    if height > MAX_HEIGHT_RANGE_MM:
-        i = int(np.argmax(np.abs(z_mm - np.median(z_mm))))
-        raise ProfileError(
-            path,
-            f"the heights span {height:.6g} mm (units {units_hint}); a wheel or rail profile spans at most about "
-            f"{MAX_HEIGHT_RANGE_MM:g} mm: the point at line {_line_of(lines, i)} (z = {z_mm[i]:.6g} mm) is the "
-            "farthest off (a spike, a damaged value or the wrong units?)",
-            line=_line_of(lines, i),
-        )
     span = float(y_mm.max() - y_mm.min())
     if span < MIN_SPAN_MM:
         raise ProfileError(
@@ -255,6 +236,27 @@ def _finalise(
             "about 60-150 mm: the file may be in micrometres, or the columns are wrong",
         )
 
+    for coord, axis in ((y_mm, "lateral"), (z_mm, "vertical")):
+        big = np.flatnonzero(~(np.abs(coord) <= MAX_COORD_MM))
+        if big.size:
+            i = int(big[0])
+            raise ProfileError(
+                path,
+                f"{axis} coordinate {coord[i]:.6g} mm (after the file's options, units {units_hint}) is beyond "
+                f"+-{MAX_COORD_MM:g} mm: a damaged value or the wrong units",
+                line=_line_of(lines, i),
+            )
+
+    height = float(z_mm.max() - z_mm.min())
+    if height > MAX_HEIGHT_RANGE_MM:
+        i = int(np.argmax(np.abs(z_mm - np.median(z_mm))))
+        raise ProfileError(
+            path,
+            f"the heights span {height:.6g} mm (units {units_hint}); a wheel or rail profile spans at most about "
+            f"{MAX_HEIGHT_RANGE_MM:g} mm: the point at line {_line_of(lines, i)} (z = {z_mm[i]:.6g} mm) is the "
+            "farthest off (a spike, a damaged value or the wrong units?)",
+            line=_line_of(lines, i),
+        )
     # Consecutive exact duplicates: drop with one warning.
     dup = (np.diff(y_mm) == 0.0) & (np.diff(z_mm) == 0.0)
     if np.any(dup):
