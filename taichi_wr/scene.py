@@ -467,6 +467,8 @@ def read_scene_toml(path) -> dict:
         if not p.is_file():
             raise ConfigError(f"{path}: scene file not found")
         raw = p.read_bytes()
+    except ConfigError:
+        raise
     except (OSError, ValueError) as exc:  # a name too long for the file system, a NUL in the name
         raise ConfigError(f"{path}: cannot read the scene file ({getattr(exc, 'strerror', None) or exc})") from None
     try:

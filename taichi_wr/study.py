@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from taichi_wr._numbers import flush_subnormal, parse_decimal
 from taichi_wr.errors import ConfigError, TaichiWRError
 from taichi_wr.geometry import ContactOptions, StaticContactResult, solve_static
 from taichi_wr.io import build_model, contact_options, make_model
@@ -23,19 +24,27 @@ from taichi_wr.scene import Scene
 CHUNK = 512
 
 
+def _strict_float(text) -> float:
+    """float() of an ASCII decimal only (no "1_0", no non-ASCII digits: taichi_wr._numbers); ValueError else."""
+    value = parse_decimal(text.strip()) if isinstance(text, str) else None
+    if value is None:
+        raise ValueError(text)
+    return value
+
+
 def parse_range(text, what: str) -> np.ndarray:
     """ "START:STOP:STEP" (STOP included), a number, a comma list or a list -> float array."""
     if isinstance(text, (int, float)) and not isinstance(text, bool):
-        return np.array([float(text)])
+        return np.array([flush_subnormal(float(text))])
     if isinstance(text, (list, tuple)):
-        values = np.array([float(v) for v in text])
+        values = np.array([flush_subnormal(float(v)) for v in text])
     else:
         s = str(text).strip()
         try:
             if ":" in s:
-                parts = [float(p) for p in s.split(":")]
+                parts = [_strict_float(p) for p in s.split(":")]
             else:
-                values = np.array([float(p) for p in s.replace(";", ",").split(",") if p.strip()])
+                values = np.array([_strict_float(p) for p in s.replace(";", ",").split(",") if p.strip()])
         except ValueError:
             raise ConfigError(f"{what}: {text!r}: expected START:STOP:STEP or a comma-separated list of numbers") from None
         if ":" in s:
@@ -59,13 +68,17 @@ def parse_range(text, what: str) -> np.ndarray:
 def read_poses_csv(path) -> tuple[np.ndarray, np.ndarray]:
     """Read a poses file with columns ``y_mm,yaw_mrad`` (header required). Returns mm, mrad."""
     path = Path(path)
-    if not path.is_file():
-        raise ConfigError(f"{path}: poses file not found")
     ys, yaws = [], []
     try:
+        if not path.is_file():
+            raise ConfigError(f"{path}: poses file not found")
         text = path.read_text(encoding="utf-8-sig")
-    except UnicodeDecodeError:
-        raise ConfigError(f"{path}: not a UTF-8 text file (expected CSV with columns y_mm,yaw_mrad)") from None
+    except ConfigError:
+        raise
+    except (OSError, ValueError) as exc:  # a name too long for the file system
+        if isinstance(exc, UnicodeDecodeError):
+            raise ConfigError(f"{path}: not a UTF-8 text file (expected CSV with columns y_mm,yaw_mrad)") from None
+        raise ConfigError(f"{path}: cannot read the poses file ({getattr(exc, 'strerror', None) or exc})") from None
     import io  # noqa: PLC0415
 
     with io.StringIO(text, newline="") as fh:
@@ -75,7 +88,7 @@ def read_poses_csv(path) -> tuple[np.ndarray, np.ndarray]:
             raise ConfigError(f"{path}:1: poses file needs the columns y_mm,yaw_mrad (missing {', '.join(sorted(missing))})")
         for line, row in enumerate(reader, start=2):
             try:
-                y, yaw = float(row["y_mm"]), float(row["yaw_mrad"])
+                y, yaw = _strict_float(row["y_mm"]), _strict_float(row["yaw_mrad"])
             except (TypeError, ValueError):
                 raise ConfigError(f"{path}:{line}: expected numbers in y_mm,yaw_mrad, got {row['y_mm']!r},{row['yaw_mrad']!r}") from None
             if not (math.isfinite(y) and math.isfinite(yaw)):

@@ -453,6 +453,8 @@ def read_irregularity_file(path) -> tuple[np.ndarray, np.ndarray]:
         text = p.read_text(encoding="utf-8-sig")  # -sig: a byte-order mark is not part of the header
     except UnicodeDecodeError:
         raise ConfigError(f"{p}: not a UTF-8 text file") from None
+    except ConfigError:
+        raise
     except (OSError, ValueError) as exc:  # e.g. a file name longer than the file system allows
         raise ConfigError(f"{p}: cannot read the file ({getattr(exc, 'strerror', None) or exc})") from None
     header, names, kind, cols, rows, lines = None, None, None, None, [], []
