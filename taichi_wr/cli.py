@@ -174,8 +174,16 @@ def cmd_run(args, out) -> int:
     if scene.job.kind == "dynamics":
         from taichi_wr.dynamics import print_dynamics, run_dynamics  # noqa: PLC0415
 
+        from taichi_wr.dynamics import stop_messages  # noqa: PLC0415
+
         single = True if args.single_point else None
-        print_dynamics(run_dynamics(scene, out_dir=out_dir, single_point=single, progress=not args.quiet), out)
+        summary = run_dynamics(scene, out_dir=out_dir, single_point=single, progress=not args.quiet)
+        print_dynamics(summary, out)
+        messages = stop_messages(summary)
+        for line in messages:
+            print(f"taichi-wr: error: {line}", file=sys.stderr)
+        if messages:
+            return 3  # the run stopped on a non-finite state; the results up to it are written
     elif args.single_point:
         raise ConfigError("--single-point: only for dynamics scenes (static scenes: -o contact.single_point=true)")
     elif scene.job.kind == "geometry":

@@ -221,6 +221,11 @@ def run_dynamics(scene: Scene, *, out_dir=None, single_point: bool | None = None
     }
     series = {}
     summary["assessment"] = run_assessment(runs[main], summary, series)
+    # Worlds the time loop stopped because a state left the finite range (any method): the CLI
+    # reports them as errors after everything up to the stop has been written.
+    summary["stopped"] = [
+        {**e, "method": METHOD_LABELS[methods[e["world"]]]} for e in result.events() if e["status"] == "non_finite"
+    ]
     for w in range(1, len(methods)):
         label = METHOD_LABELS[methods[w]]
         summary[label.replace("-", "_")] = {
@@ -230,7 +235,10 @@ def run_dynamics(scene: Scene, *, out_dir=None, single_point: bool | None = None
         }
     if write:
         out = Path(out_dir) if out_dir else scene.output_dir()
-        out.mkdir(parents=True, exist_ok=True)
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:  # a name too long, no permission, a file in the way
+            raise ConfigError(f"{out}: cannot create the output folder ({exc.strerror or exc})") from None
         files = {}
         meta = {"summary": {k: summary[k] for k in ("name", "method", "speed_kmh", "dt_s")}}
         for w, single in enumerate(methods):
@@ -273,6 +281,16 @@ def run_assessment(columns: dict, summary: dict, series: dict | None = None) -> 
             series.clear()
         return {"evaluated": False, "reason": str(exc), "pass": None}
     return {"evaluated": True, **out}
+def stop_messages(summary: dict) -> list[str]:
+    """One line per world stopped by a non-finite state: world, method, wheelset, time, distance,
+    quantity, and where the results up to then are."""
+    files = summary.get("files", {})
+    saved = f"; results up to then saved in {Path(files['summary']).parent}" if "summary" in files else ""
+    return [
+        f"world {e['world']} ({e['method']}): {e['text']} at t = {e['time_s']:.4f} s, s = {e['distance_m']:.3f} m"
+        f"{saved} (see docs/failure_modes.md)"
+        for e in summary.get("stopped", [])
+    ]
 
 
 def print_dynamics(summary: dict, out) -> None:

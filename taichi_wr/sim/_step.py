@@ -56,6 +56,7 @@ from taichi_wr.sim.layout import (
     WORLD_DISTANCE,
     WORLD_END,
     WORLD_EVENT_DISTANCE,
+    WORLD_EVENT_QUANTITY,
     WORLD_EVENT_SIDE,
     WORLD_EVENT_TIME,
     WORLD_EVENT_WHEELSET,
@@ -304,6 +305,7 @@ def step_world(cm: ti.template(), model: ti.template(), state: ti.template(), wo
             psi = 0.0
             phi = 0.0
         finite = 1
+        bad = -1  # the first quantity out of range: DOF i's displacement (i) or velocity (N_DOF + i)
         for i in range(D.N_DOF):
             a_now = state.qdd[w, i]
             a_prev = a_now
@@ -315,6 +317,10 @@ def step_world(cm: ti.template(), model: ti.template(), state: ti.template(), wo
             state.qdd_prev[w, i] = a_now
             if not (ti.abs(x) < 1e3 and ti.abs(v) < 1e4):  # catches NaN/inf as well as a blow-up
                 finite = 0
+                # Name the first such quantity, a wheelset's before a body's: a NaN from the contact
+                # reaches the bogie through the suspension within the same step.
+                if bad < 0 or (i >= D.WHEELSET_BASE[0] and bad % D.N_DOF < D.WHEELSET_BASE[0]):
+                    bad = i if not ti.abs(x) < 1e3 else i + D.N_DOF
         s_before = state.world[w, WORLD_DISTANCE]
         state.world[w, WORLD_TIME] += ctl.dt
         state.world[w, WORLD_DISTANCE] += state.world[w, WORLD_SPEED] * ctl.dt
@@ -322,17 +328,21 @@ def step_world(cm: ti.template(), model: ti.template(), state: ti.template(), wo
             if track_update(track, model.vehicle_par, w, state.q.shape[0], ctl.dt, psi, phi, first, s_before,
                             state.world[w, WORLD_DISTANCE]) == 0:
                 finite = 0
+                if bad < 0:
+                    bad = 2 * D.N_DOF  # the flexible track's state (layout.WORLD_EVENT_QUANTITY)
         state.world[w, WORLD_STEPS] += 1.0
-        if derailed == 1:
+        # A non-finite state comes first: a derailment found from a NaN pose would be a wrong diagnosis.
+        if finite == 0:
+            state.world[w, WORLD_STATUS] = ti.cast(_NON_FINITE, ti.f64)
+            state.world[w, WORLD_EVENT_TIME] = state.world[w, WORLD_TIME]
+            state.world[w, WORLD_EVENT_DISTANCE] = state.world[w, WORLD_DISTANCE]
+            state.world[w, WORLD_EVENT_QUANTITY] = ti.cast(bad, ti.f64)
+        elif derailed == 1:
             state.world[w, WORLD_STATUS] = ti.cast(_DERAILED, ti.f64)
             state.world[w, WORLD_EVENT_TIME] = state.world[w, WORLD_TIME]
             state.world[w, WORLD_EVENT_DISTANCE] = state.world[w, WORLD_DISTANCE]
             state.world[w, WORLD_EVENT_WHEELSET] = ti.cast(d_ws, ti.f64)
             state.world[w, WORLD_EVENT_SIDE] = ti.cast(d_side, ti.f64)
-        elif finite == 0:
-            state.world[w, WORLD_STATUS] = ti.cast(_NON_FINITE, ti.f64)
-            state.world[w, WORLD_EVENT_TIME] = state.world[w, WORLD_TIME]
-            state.world[w, WORLD_EVENT_DISTANCE] = state.world[w, WORLD_DISTANCE]
 
 
 @ti.kernel
@@ -356,7 +366,8 @@ def kernel_simulate(
         for _ in range(ctl.n_steps):
             before = state.world[w, WORLD_STEPS]
             step_world(cm, model, state, work, w, ctl, track)
-            stepped = state.world[w, WORLD_STEPS] > before
+            # A step that went non-finite is not logged: the log ends with the last finite state.
+            stepped = state.world[w, WORLD_STEPS] > before and state.world[w, WORLD_STATUS] != _NON_FINITE
             if stepped and ti.cast(state.world[w, WORLD_STEPS], ti.i64) % ctl.log_every == 0:
                 row = ti.cast(state.world[w, WORLD_ROWS], ti.i32)
                 if row < work.log.shape[1]:

@@ -7,7 +7,10 @@ World record, ``world`` (W, WORLD_NCOL), one row per world (vehicle), SI units:
     WORLD_EVENT_DISTANCE [m], WORLD_EVENT_WHEELSET (0-3), WORLD_EVENT_SIDE (0 left, 1 right) of the
     event that stopped the world (derailment), -1 when none; WORLD_SPIN_RADIUS [m]: the wheelsets
     spin at Omega = V / WORLD_SPIN_RADIUS, the rolling radius of the centred wheelset (r0 for new
-    profiles), so that a centred wheelset rolls free of longitudinal creep.
+    profiles), so that a centred wheelset rolls free of longitudinal creep; WORLD_EVENT_QUANTITY:
+    for a NON_FINITE stop, the first quantity that left the finite range, i for displacement q[i]
+    and N_DOF + i for velocity qd[i] (vehicle.dofs.DOF_NAMES[i]), 2 N_DOF for the flexible track's
+    state, -1 when none.
 
 Log row, ``log`` (W, rows, LOG_NCOL):
     LOG_TIME [s], LOG_DISTANCE [m];
@@ -41,8 +44,9 @@ from taichi_wr.types import MAX_CONTACTS
     WORLD_EVENT_WHEELSET,
     WORLD_EVENT_SIDE,
     WORLD_SPIN_RADIUS,
-) = range(12)
-WORLD_NCOL = 12
+    WORLD_EVENT_QUANTITY,
+) = range(13)
+WORLD_NCOL = 13
 
 N_LOG_BODY_DOF = 6
 LOGWS_NCOL = 5

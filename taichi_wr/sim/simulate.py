@@ -123,14 +123,15 @@ class SimulationResult:
         return self.world[:, L.WORLD_STATUS].astype(np.int64)
 
     def events(self) -> list[dict]:
-        """One dict per stopped world: status text, time, distance, wheelset (1-based), side."""
+        """One dict per stopped world: status text, time, distance, wheelset (1-based), side; for a
+        non-finite stop also the quantity (e.g. "wheelset1_y velocity") and the body it belongs to."""
         out = []
         for w, row in enumerate(self.world):
             st = Status(int(row[L.WORLD_STATUS]))
             if st != Status.OK:
                 ws = int(row[L.WORLD_EVENT_WHEELSET])
                 side = int(row[L.WORLD_EVENT_SIDE])
-                out.append({
+                event = {
                     "world": w,
                     "status": st.label,
                     "text": st.text,
@@ -138,8 +139,33 @@ class SimulationResult:
                     "distance_m": float(row[L.WORLD_EVENT_DISTANCE]),
                     "wheelset": ws + 1 if ws >= 0 else None,
                     "side": L.SIDE_LABELS[side] if side >= 0 else None,
-                })
+                }
+                if st == Status.NON_FINITE:
+                    event.update(non_finite_quantity(int(row[L.WORLD_EVENT_QUANTITY])))
+                    if event["wheelset"] is None and event["body"].startswith("wheelset"):
+                        event["wheelset"] = int(event["body"][len("wheelset"):]) + 1
+                    where = f"wheelset {event['wheelset']}" if event["wheelset"] else event["body"]
+                    event["text"] = (f"{st.text}: {event['quantity']} of {where} left the finite range "
+                                     f"(|q| < {NON_FINITE_LIMITS[0]:g}, |qd| < {NON_FINITE_LIMITS[1]:g} in SI units)")
+                out.append(event)
         return out
+
+
+#: The time loop stops a world whose displacement or velocity leaves |q| < 1e3 (m, rad) or
+#: |qd| < 1e4 (m/s, rad/s): NaN/inf and a blow-up that would become one (sim/_step.py step_world).
+NON_FINITE_LIMITS = (1e3, 1e4)
+
+
+def non_finite_quantity(code: int) -> dict:
+    """``{"quantity": "wheelset1_y displacement", "dof": "wheelset1_y", "body": "wheelset1"}`` of a
+    WORLD_EVENT_QUANTITY code (layout.py); "unknown" for -1."""
+    if code == 2 * D.N_DOF:
+        return {"quantity": "flexible track state", "dof": None, "body": "track"}
+    if not 0 <= code < 2 * D.N_DOF:
+        return {"quantity": "unknown quantity", "dof": None, "body": "vehicle"}
+    name = D.DOF_NAMES[code % D.N_DOF]
+    what = "displacement" if code < D.N_DOF else "velocity"
+    return {"quantity": f"{name} {what}", "dof": name, "body": name.rsplit("_", 1)[0]}
 
 
 class Simulation:
@@ -438,7 +464,7 @@ class Simulation:
         world[:, L.WORLD_END] = self.start + self.distance * np.sign(self.speeds + (self.speeds == 0))
         world[:, L.WORLD_STATUS] = int(Status.OK)
         world[:, L.WORLD_SPIN_RADIUS] = self.spin_radius
-        world[:, [L.WORLD_EVENT_WHEELSET, L.WORLD_EVENT_SIDE]] = -1
+        world[:, [L.WORLD_EVENT_WHEELSET, L.WORLD_EVENT_SIDE, L.WORLD_EVENT_QUANTITY]] = -1
         if np.any(self.speeds < 0):
             raise ConfigError("speed: running backwards along the route is not supported by the time loop yet")
         self.world.from_numpy(world)
