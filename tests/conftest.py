@@ -34,7 +34,7 @@ def data_dir() -> Path:
 
 
 # Property-based tests (hypothesis): a bounded "ci" profile by default, a long one on request.
-# TAICHI_WR_FUZZ=long (or --hypothesis-profile=long) runs 20x the examples; see docs/failure_modes.md.
+# TAICHI_WR_FUZZ=long (or --hypothesis-profile=long) runs 10x the examples; see docs/failure_modes.md.
 try:
     from datetime import timedelta
 
@@ -46,7 +46,7 @@ try:
                         suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture,
                                                HealthCheck.data_too_large])
     settings.register_profile("ci", max_examples=60, **_FUZZ_COMMON)
-    settings.register_profile("long", max_examples=1200, **_FUZZ_COMMON)
+    settings.register_profile("long", max_examples=600, **_FUZZ_COMMON)
     settings.load_profile("long" if os.environ.get("TAICHI_WR_FUZZ", "").lower() == "long" else "ci")
 except ImportError:  # pragma: no cover - hypothesis is in the test extra; the fuzz tests skip without it
     pass

@@ -1,0 +1,263 @@
+"""Envelope test of the contact geometry and the at-pose forces (issue 13).
+
+Random poses over (and beyond) the operating envelope, on random pairs of the shipped profiles
+(new and worn wheels and rails, and left/right-asymmetric pairs):
+
+* static solve: lateral shift up to +-60 mm (well beyond flange contact, which starts at about
+  +-7 mm), yaw up to +-50 mrad;
+* forces at a pose: (a) the operating envelope: the static contact pose at y up to +-12 mm with its
+  roll changed by up to +-1 mrad, the wheelset lowered by up to 0.3 mm or lifted by up to 1 mm,
+  the track displaced by up to +-5 mm (gauge and cross level by up to 0.5 / 0.1 mm, rail roll up
+  to 2 mrad), any speed, creep and curving rates; (b) the inputs' limits: |y| up to 90 mm (no rail below), roll at +-0.19 rad, rails displaced at their limits.
+
+Properties: no NaN/inf in any output; a failed static pose ("flange climb": no bracket for the roll
+iteration; no rail below) is a status with no contact reported, not numbers; at a pose, a wheel
+without contact has zero forces and a positive (or no-rail) distance; in the operating envelope
+the forces stay physical (< 10 MN); the Taichi kernels and the NumPy references agree on a
+subsample. CI: 2 400 static + 2 400 at-pose poses; TAICHI_WR_FUZZ=long: 1e5 of each.
+"""
+
+from __future__ import annotations
+
+import functools
+import warnings
+import zlib
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from taichi_wr import types as T
+from taichi_wr.forces import forces_at_pose
+from taichi_wr.geometry import solve_static
+from taichi_wr.layout import TrackLayout, build_contact_model
+from taichi_wr.profiles import ProfileWarning, read_profile
+
+from conftest import fuzz_long
+
+pytestmark = pytest.mark.fuzz
+
+PROFILES = Path(__file__).resolve().parent.parent / "profiles"
+N_STATIC = 100_000 if fuzz_long() else 2_400
+N_NUMPY = 2_000 if fuzz_long() else 140  # NumPy reference subsample (about 10 ms per pose)
+#: Wheels: (file, reader options, tape offset [m]: where the file's origin sits from the flange back).
+WHEELS = {
+    "S1002": ("MBench_S1002_v3.prw", {}, 0.070),
+    "LMA": ("LMA_reconstructed.txt", {"kind": "wheel", "z_up": False}, 0.070),
+    "LMA_hollow_worn": ("LMA_hollow_worn.txt", {"kind": "wheel", "z_up": False}, 0.070),
+    "worn_high_mileage": ("worn_high_mileage.prw", {}, 0.0),
+}
+#: Rails: (file, reader options, rail cant (None: canted in the file)).
+RAILS = {
+    "UIC60": ("MBench_UIC60_v3.prr", {}, None),
+    "site_b_worn": ("site_b_hr.prr", {"bounds": (-35.6, 35.4)}, None),
+    "uic60_true": ("uic60_true.prr", {"trim": True}, 1 / 40),
+}
+#: (wheel left, wheel right, rail left, rail right): every symmetric pair and two asymmetric ones.
+PAIRS = [(w, w, r, r) for w in WHEELS for r in RAILS] + [
+    ("LMA", "LMA_hollow_worn", "UIC60", "site_b_worn"),
+    ("S1002", "LMA_hollow_worn", "site_b_worn", "UIC60"),
+]
+STATUSES = {int(T.Status.OK), int(T.Status.NO_BRACKET), int(T.Status.NOT_CONVERGED), int(T.Status.NO_CONTACT)}
+BIG = T.BIG
+
+
+@functools.lru_cache(maxsize=None)
+def _profile(table: str, name: str):
+    file, opts, _ = (WHEELS if table == "w" else RAILS)[name]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ProfileWarning)  # the trimmed rail says so
+        return read_profile(PROFILES / file, **opts)
+
+
+@functools.lru_cache(maxsize=None)
+def _model(pair):
+    wl, wr, rl, rr = pair
+    if RAILS[rl][2] != RAILS[rr][2] or WHEELS[wl][2] != WHEELS[wr][2]:
+        raise AssertionError("asymmetric pairs must share cant and tape offset")
+    layout = TrackLayout(rail_cant=RAILS[rl][2], tape_offset=WHEELS[wl][2])
+    return build_contact_model(_profile("w", wl), _profile("w", wr), _profile("r", rl), _profile("r", rr), layout,
+                               n_points=400)
+
+
+def _seed(pair) -> int:
+    """A seed fixed per pair (not hash(): that changes from process to process)."""
+    return zlib.crc32("-".join(pair).encode())
+
+
+def _per_pair(n_total: int) -> int:
+    return max(1, -(-n_total // len(PAIRS)))
+
+
+def _assert_static_result(res, label):
+    for name in ("roll", "dz", "residual", "iterations"):
+        assert np.all(np.isfinite(getattr(res, name))), f"{label}: non-finite {name}"
+    # dmin's documented "no rail below" sentinel is +inf (StaticContactResult): allowed on unsolved poses only
+    inf = ~np.isfinite(res.dmin)
+    assert np.all(res.dmin[inf] == np.inf), f"{label}: NaN or -inf dmin"
+    assert np.all(res.status[inf.any(axis=1)] != int(T.Status.OK)), f"{label}: no rail below a solved pose"
+    for name, arr in res.contact.items():
+        assert np.all(np.isfinite(arr)), f"{label}: non-finite contact {name}"
+    assert set(np.unique(res.status).tolist()) <= STATUSES, label
+    failed = res.status != int(T.Status.OK)
+    # a pose without a solution is a state in the output: no roll, dz or contact is written for it
+    unsolved = {int(T.Status.NO_BRACKET), int(T.Status.NO_CONTACT)}
+    for row in res.rows():
+        if int(res.status[row["pose"]]) in unsolved:
+            assert row["roll_rad"] == row["dz_mm"] == row["contact_angle_rad"] == "" and row["n_contacts"] == 0, row
+    ok = ~failed
+    assert np.all(res.n_contacts[ok] >= 1), f"{label}: a solved pose without contact on a side"
+    angle = res.contact["contact_angle"][res.valid]
+    assert np.all(np.abs(angle) < np.pi / 2), label
+    assert np.all(res.contact["rolling_radius"][res.valid] > 0.3), label
+
+
+@pytest.mark.parametrize("pair", PAIRS, ids=lambda p: "-".join(dict.fromkeys(p)))
+def test_static_envelope(pair):
+    n = _per_pair(N_STATIC)
+    rng = np.random.default_rng(_seed(pair))
+    y = rng.uniform(-0.060, 0.060, n)
+    yaw = rng.uniform(-0.050, 0.050, n)
+    model = _model(pair)
+    res = solve_static(model, y, yaw)
+    _assert_static_result(res, pair)
+    # Beyond flange contact the roll iteration has no bracket: that is the flange-climb state.
+    far = np.abs(y) > 0.045
+    near = np.abs(y) < 0.005
+    assert np.all(res.status[near] == int(T.Status.OK)), pair
+    if far.any():
+        share = np.mean(res.status[far] != int(T.Status.OK))
+        print(f"{pair}: {n} poses, not solved (flange climb) at |y| > 45 mm: {share:.0%}, "
+              f"flange contact (angle > 60 deg) at |y| < 45 mm: "
+              f"{np.mean((res.c1_field('contact_angle')[~far] > np.radians(60)).any(axis=1)):.0%}")
+    k = min(n, max(2, N_NUMPY // len(PAIRS)))
+    ref = solve_static(model, y[:k], yaw[:k], backend="numpy")
+    np.testing.assert_array_equal(ref.status, res.status[:k])
+    np.testing.assert_array_equal(ref.n_contacts, res.n_contacts[:k])
+    np.testing.assert_allclose(ref.roll, res.roll[:k], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(ref.dz, res.dz[:k], rtol=0, atol=1e-12)
+    for name in ("wheel_u", "rail_q", "contact_angle", "rolling_radius"):
+        np.testing.assert_allclose(ref.contact[name][ref.valid], res.contact[name][:k][res.valid[:k]], rtol=0,
+                                   atol=1e-9, err_msg=name)
+
+
+def _motion(rng, n):
+    motion = np.zeros((n, T.MOT_NCOL))
+    motion[:, T.MOT_SPEED] = rng.uniform(0.0, 100.0, n)
+    motion[:, T.MOT_SPIN] = motion[:, T.MOT_SPEED] / 0.46 * rng.uniform(0.95, 1.05, n)
+    for c in (T.MOT_VY, T.MOT_VZ, T.MOT_ROLL_RATE, T.MOT_YAW_RATE):
+        motion[:, c] = rng.uniform(-1.0, 1.0, n)
+    motion[:, T.MOT_CURVATURE] = rng.uniform(-1 / 150, 1 / 150, n)
+    motion[:, T.MOT_FRAME_ROLL_RATE] = rng.uniform(-0.1, 0.1, n)
+    return motion
+
+
+def _envelope_inputs(model, rng, n):
+    """Poses around the static contact pose: the operating envelope (a)."""
+    y = rng.uniform(-0.012, 0.012, n)
+    yaw = rng.uniform(-0.050, 0.050, n)
+    st = solve_static(model, y, yaw)
+    ok = st.status == int(T.Status.OK)
+    if not ok.all():  # a state (e.g. "did not converge" on a worn pair): reported, and left out here
+        print(f"static solve not ok at y = {y[~ok].tolist()} m, yaw = {yaw[~ok].tolist()} rad: {st.status[~ok].tolist()}")
+    assert ok.mean() > 0.95
+    y, yaw = y[ok], yaw[ok]
+    st = solve_static(model, y, yaw)
+    n = len(y)
+    rails = np.zeros((n, 2, T.RAIL_STATE_NCOL))
+    # the track under the wheelset moves by up to 5 mm, the two rails relative to each other by up to
+    # 0.5 mm laterally (gauge) and 0.1 mm vertically (cross level), each rail rolls by up to 2 mrad
+    rails[:, :, T.RAIL_DY] = rng.uniform(-0.005, 0.005, (n, 1)) + rng.uniform(-2.5e-4, 2.5e-4, (n, 2))
+    rails[:, :, T.RAIL_DZ] = rng.uniform(-0.005, 0.005, (n, 1)) + rng.uniform(-5e-5, 5e-5, (n, 2))
+    rails[:, :, T.RAIL_ROLL] = rng.uniform(-0.002, 0.002, (n, 2))
+    rails[:, :, 3:] = rng.uniform(-0.5, 0.5, (n, 2, 3))
+    # lowered by up to 0.3 mm into / lifted by up to 1 mm off the rails, which moved with their mean
+    dz = st.dz + rails[:, :, T.RAIL_DZ].mean(axis=1) - rng.uniform(-1e-3, 3e-4, n)
+    roll = st.roll + rng.uniform(-0.001, 0.001, n)
+    pose = np.stack([y + rails[:, :, T.RAIL_DY].mean(axis=1), dz, roll, yaw], axis=1)
+    return pose, _motion(rng, n), rails
+
+
+def _limit_inputs(rng, n):
+    """The inputs' limits (b): far lateral shifts, extreme roll, rails displaced at their limits."""
+    pose = np.stack([rng.uniform(-0.09, 0.09, n), rng.uniform(-0.003, 0.003, n),
+                     rng.choice([-0.19, 0.19], n) * rng.uniform(0.9, 1.0, n), rng.uniform(-0.05, 0.05, n)], axis=1)
+    rails = np.zeros((n, 2, T.RAIL_STATE_NCOL))
+    rails[:, :, T.RAIL_DY] = rng.uniform(-0.045, 0.045, (n, 2))
+    rails[:, :, T.RAIL_DZ] = rng.uniform(-0.045, 0.045, (n, 2))
+    rails[:, :, T.RAIL_ROLL] = rng.uniform(-0.095, 0.095, (n, 2))
+    rails[:, :, 3:] = rng.uniform(-1.0, 1.0, (n, 2, 3))
+    return pose, _motion(rng, n), rails
+
+
+def _assert_forces(f, label, *, physical: bool):
+    for name in ("contact", "side", "wheel", "wheelset"):
+        assert np.all(np.isfinite(getattr(f, name))), f"{label}: non-finite {name}"
+    ncont = f.side[:, :, T.S_NCONT]
+    dmin = f.side[:, :, T.S_DMIN]
+    none = ncont == 0
+    # no contact: a state (lifted: dmin > 0; no rail below: dmin = BIG), with zero forces
+    assert np.all(dmin[none] > 0.0), label
+    assert np.all(f.wheel[none][:, [T.W_FY, T.W_FZ]] == 0.0), label
+    assert np.all(dmin[~none] <= 0.0), label
+    normal = f.contact[..., T.C_NORMAL_FORCE]
+    slots = np.arange(T.MAX_CONTACTS)[None, None, :] < ncont[..., None]
+    assert np.all(normal[slots] >= 0.0) and np.all(normal[~slots] == 0.0), label
+    # Wheels with a conformal contact (the wheel more concave than the rail is convex: no Hertz
+    # ellipse) are left out of the physical bound: the mechanics' conformal fallback gives
+    # multi-MN forces there (test_conformal_contact_force_is_physical below, reported).
+    conformal = ((f.contact[..., T.C_CONFORMAL] != 0.0) & slots).any(axis=2)
+    if physical:
+        big = np.abs(f.wheel[:, :, [T.W_FY, T.W_FZ]]).max(axis=2) >= 1e7
+        assert not np.any(big & ~conformal), f"{label}: a force above 10 MN in the envelope"
+    return {"no_contact": float(np.mean(none)), "no_rail": float(np.mean(dmin >= 0.5 * BIG)),
+            "conformal": float(np.mean(conformal)), "max_N": float(normal.max(initial=0.0))}
+
+
+@pytest.mark.parametrize("pair", PAIRS, ids=lambda p: "-".join(dict.fromkeys(p)))
+def test_forces_envelope(pair):
+    n = _per_pair(N_STATIC)
+    rng = np.random.default_rng(_seed(pair) + 1)
+    model = _model(pair)
+    env = _envelope_inputs(model, rng, n // 2)
+    lim = _limit_inputs(rng, n - n // 2)
+    stats = {}
+    for label, (pose, motion, rails), physical in (("envelope", env, True), ("limits", lim, False)):
+        f = forces_at_pose(model, pose, motion, rails)
+        stats[label] = _assert_forces(f, f"{pair} {label}", physical=physical)
+        k = min(len(pose), max(2, N_NUMPY // len(PAIRS) // 2))
+        ref = forces_at_pose(model, pose[:k], motion[:k], rails[:k], backend="numpy")
+        np.testing.assert_array_equal(ref.side[:, :, T.S_NCONT], f.side[:k, :, T.S_NCONT])
+        for name in ("side", "wheel", "wheelset"):
+            a, b = getattr(f, name)[:k], getattr(ref, name)
+            scale = max(1.0, float(np.abs(b[np.abs(b) < 0.5 * BIG]).max(initial=0.0)))
+            np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-9 * scale, err_msg=f"{pair} {label} {name}")
+    assert stats["limits"]["no_rail"] > 0.0  # the far shifts do reach "no rail below"
+    print(pair, stats)
+
+
+@pytest.mark.xfail(strict=True, reason="geometry (lead's area): a pose without a solution (no bracket for the roll "
+                   "iteration, beyond flange contact) keeps C1 valid with its numbers in StaticContactResult.valid/"
+                   "n_contacts; only rows()/the CSV blank them. Reported in issue 13's note, not fixed here.")
+def test_unsolved_static_pose_reports_no_contact_in_memory():
+    model = _model(("S1002", "S1002", "UIC60", "UIC60"))
+    res = solve_static(model, np.array([0.055]), 0.0)
+    assert int(res.status[0]) == int(T.Status.NO_BRACKET)
+    assert not res.valid[0].any() and np.all(res.n_contacts[0] == 0)
+
+
+@pytest.mark.xfail(strict=True, reason="mechanics (not this helper's area): a conformal contact (hollow-worn LMA "
+                   "tread, wheel curvature -62 1/m, on the worn site-B rail, +9 1/m) at a 0.41 mm normal approach gets "
+                   "a 0.55 m long 'ellipse' and 9.7 MN normal force. Reported in issue 13's note, not fixed here.")
+def test_conformal_contact_force_is_physical():
+    model = _model(("LMA_hollow_worn", "LMA_hollow_worn", "site_b_worn", "site_b_worn"))
+    pose = np.array([[-0.013842425404009602, 0.0062229586146765915, -0.012430696667386547, 0.006283701586689706]])
+    rails = np.array([[[-0.0019347278582947515, -0.0022226769005082234, 0.0018203781526627103, 0.2661628855517749,
+                        0.2966833977446439, -0.0665874960689512],
+                       [-0.001979858271267626, -0.0022430153714764135, 0.0017778199900039698, 0.03944876084904436,
+                        0.33059597096565196, 0.4535434127495209]]])
+    motion = np.zeros((1, T.MOT_NCOL))
+    motion[0, T.MOT_SPEED], motion[0, T.MOT_SPIN] = 27.8, 27.8 / 0.46
+    f = forces_at_pose(model, pose, motion, rails)
+    assert f.contact[0, 0, 0, T.C_CONFORMAL] == 1.0 and f.contact[0, 0, 0, T.C_NORMAL_APPROACH] < 5e-4
+    assert f.contact[0, 0, 0, T.C_NORMAL_FORCE] < 2e6  # 0.4 mm on a new profile gives about 1 MN by Hertz
