@@ -386,7 +386,9 @@ def _check_value(where: str, section: str, key: str, value, default):
         ok = all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)
     if not ok:
         raise ConfigError(f"{where}: {name} = {value!r}: expected \"START:STOP:STEP\", a number or a list of numbers")
-    return value
+    if isinstance(value, list):
+        return [flush_subnormal(v) if isinstance(v, float) else v for v in value]
+    return flush_subnormal(value) if isinstance(value, float) else value
 
 
 def _build_section(where: str, section: str, table) -> object:
