@@ -170,6 +170,7 @@ def cmd_run(args, out) -> int:
 
     overrides = [*args.override, *([f'job.arch="{args.arch}"'] if args.arch else [])]
     scene = load_scene(args.scene, overrides)
+    scene.check()  # every section, before any file is read or Taichi starts
     out_dir = Path(args.out) if args.out else scene.output_dir(allow_outside=args.allow_outside_output)
     if scene.job.kind == "dynamics":
         from taichi_wr.dynamics import print_dynamics, run_dynamics  # noqa: PLC0415

@@ -219,7 +219,11 @@ def contact_options(scene: Scene, layout: TrackLayout) -> ContactOptions:
 
 
 def build_model(scene: Scene) -> tuple[ContactModel, TrackLayout]:
-    """(ContactModel, TrackLayout) of a scene: [track], [profiles] and the discretisation of [contact]."""
+    """(ContactModel, TrackLayout) of a scene: [track], [profiles] and the discretisation of [contact].
+
+    Every job goes through here: the whole scene is checked first (:meth:`Scene.check`), also the
+    sections the job does not use, before any file is read."""
+    scene.check()
     layout = build_layout(scene)
     wl, wr, rl, rr = load_profiles(scene)
     c = scene.contact

@@ -283,6 +283,21 @@ class Scene:
     flexible_track: typing.Any = field(default_factory=lambda: _flexible_track_type()())
     path: str = ""
 
+    def check(self, where: str | None = None) -> None:
+        """Check every section's ranges and names, including the sections the job does not use
+        (:func:`taichi_wr.io.check_scene`; no file is read, Taichi is not started): a scene is
+        valid or invalid as a whole, whatever its job. Errors start with ``where`` (default: the file)."""
+        from taichi_wr.io import check_scene  # noqa: PLC0415 - io imports this module
+
+        where = where or self.path
+        try:
+            check_scene(self)
+        except ConfigError as exc:
+            msg = str(exc)
+            if not where or msg.startswith(where):
+                raise
+            raise ConfigError(f"{where}: {msg}") from None
+
     def resolve(self, relative: str) -> Path:
         """A path from the scene file, relative to the scene file's folder."""
         p = Path(relative)
@@ -409,12 +424,12 @@ def _build_section(where: str, section: str, table) -> object:
         raise ConfigError(f"{where}: [{section}] {exc}") from None
 
 
-def scene_from_dict(data: dict, where: str = "<scene>", path: str = "", *, validate: bool = True) -> Scene:
-    """Build a :class:`Scene` from parsed TOML data, rejecting unknown tables and keys.
+def scene_from_dict(data: dict, where: str = "<scene>", path: str = "", *, validate: bool = False) -> Scene:
+    """Build a :class:`Scene` from parsed TOML data, rejecting unknown tables and keys (and wrong types).
 
-    ``validate`` (default): also check every section's ranges and names, including the sections
-    the job does not use (:func:`taichi_wr.io.check_scene`; no file is read), so that a scene is
-    valid or invalid as a whole, whatever its job.
+    ``validate``: also run :meth:`Scene.check` (the ranges of every section). Off by default: the
+    jobs run it first (:func:`taichi_wr.io.build_model`, the CLI), so a Scene can be built, changed
+    and then checked.
     """
     if not isinstance(data, dict):
         raise ConfigError(f"{where}: expected a TOML table at the top level")
@@ -430,13 +445,7 @@ def scene_from_dict(data: dict, where: str = "<scene>", path: str = "", *, valid
         raise ConfigError(f"{where}: [job] name = {name!r}: expected a plain name (no path separators; it names "
                           "the output folder out/<name>)")
     if validate:
-        from taichi_wr.io import check_scene  # noqa: PLC0415 - io imports this module
-
-        try:
-            check_scene(scene)
-        except ConfigError as exc:
-            msg = str(exc)
-            raise ConfigError(msg if msg.startswith(where) else f"{where}: {msg}") from None
+        scene.check(where)
     return scene
 
 

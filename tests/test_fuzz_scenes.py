@@ -92,6 +92,7 @@ def _typo(rng: random.Random, key: str) -> str:
 def check_scene_outcome(path: Path, overrides=()):
     try:
         scene = load_scene(path, overrides)
+        scene.check()
     except ConfigError as exc:
         msg = str(exc)
         assert msg.startswith(str(path)) or msg.startswith("-o"), msg
@@ -103,7 +104,9 @@ def check_scene_outcome(path: Path, overrides=()):
 
 @pytest.mark.parametrize("scene_path", SCENES, ids=lambda p: p.stem)
 def test_shipped_scenes_are_valid(scene_path):
-    assert isinstance(load_scene(scene_path), Scene)
+    scene = load_scene(scene_path)
+    scene.check()
+    assert isinstance(scene, Scene)
 
 
 @pytest.mark.parametrize("scene_path", SCENES, ids=lambda p: p.stem)

@@ -207,7 +207,9 @@ def test_byte_order_mark_is_accepted(tmp_path):
         np.testing.assert_array_equal(a.h, b.h)
     scene = tmp_path / "scene.toml"
     scene.write_bytes(bom + SCENE.read_bytes().replace(b"../profiles/", str(PROFILES).encode() + b"/"))
-    assert load_scene(scene).job.name == "lma_fig9"
+    loaded = load_scene(scene)
+    loaded.check()
+    assert loaded.job.name == "lma_fig9"
     irr = tmp_path / "irr.csv"
     irr.write_bytes(bom + (DATA / "irregularity_channels.csv").read_bytes())
     s, _ = read_irregularity_file(irr)
@@ -233,18 +235,28 @@ def test_utf16_profile_is_a_clear_error(tmp_path):
     ("contact.friction_coefficient=1e300", "friction_coefficient"),
     ("route.radius_m=-1", "radius"),
 ])
-def test_sections_the_job_does_not_use_are_validated(override, key):
-    """lma_fig9 is a geometry job: [simulation], [vehicle], [conicity] and [route] are not used by it."""
+def test_sections_the_job_does_not_use_are_validated(override, key, capsys):
+    """lma_fig9 is a geometry job: [simulation], [vehicle], [conicity] and [route] are not used by it.
+    Scene.check (which every job and the CLI run first) rejects them all the same."""
+    assert main(["run", str(SCENE), "-o", override, "--quiet"]) == 2
+    assert key.split("'")[0] in capsys.readouterr().err
     with pytest.raises(ConfigError, match=re.escape(key)) as exc:
-        load_scene(SCENE, [override])
+        load_scene(SCENE, [override]).check()
     assert str(exc.value).startswith(str(SCENE))
 
 
 def test_reader_option_that_applies_to_no_file_is_an_error():
     with pytest.raises(ConfigError, match="z_up applies to plain y-z files only, not to the SIMPACK"):
-        load_scene(SCENE, ['profiles.wheel="../profiles/MBench_S1002_v3.prw"'])
+        load_scene(SCENE, ['profiles.wheel="../profiles/MBench_S1002_v3.prw"']).check()
     with pytest.raises(ConfigError, match="mirror_y applies to MiniProf files only"):
-        load_scene(SCENE, ["profiles.rail_options={mirror_y=true}"])
+        load_scene(SCENE, ["profiles.rail_options={mirror_y=true}"]).check()
+
+
+def test_irregularity_table_unknown_key_did_you_mean():
+    from taichi_wr.track.irregularities import IrregularityConfig  # noqa: PLC0415
+
+    with pytest.raises(ConfigError, match="did you mean 'seed'"):
+        IrregularityConfig.from_dict({"sede": 3})
 
 
 def test_cli_plain_file_option_with_simpack_files_warns(capsys):
@@ -261,7 +273,7 @@ def test_cli_plain_file_option_with_simpack_files_warns(capsys):
 ])
 def test_unknown_names_get_did_you_mean(override, wanted):
     with pytest.raises(ConfigError, match=re.escape(wanted)):
-        load_scene(SCENE, [override])
+        load_scene(SCENE, [override]).check()
 
 
 # -- validation before and after Taichi starts (flush-to-zero) -----------------------------------
@@ -285,6 +297,7 @@ def outcomes():
     for ov in {overrides!r}:
         try:
             s = load_scene({scene!r}, ov)
+            s.check()
             from taichi_wr.io import build_layout, contact_options
             from taichi_wr.study import pose_grid
             out.append(["ok", repr(s.contact), repr(s.poses), repr(contact_options(s, build_layout(s))),

@@ -40,7 +40,7 @@ from pathlib import Path
 import numpy as np
 
 from taichi_wr._numbers import parse_decimal
-from taichi_wr.errors import ConfigError
+from taichi_wr.errors import ConfigError, did_you_mean
 
 CHANNELS = ("vertical", "alignment", "cross_level", "gauge")
 RAIL_COLUMNS = ("left_dy", "left_dz", "right_dy", "right_dz")
@@ -176,7 +176,7 @@ class IrregularityConfig:
         names = [f.name for f in dataclasses.fields(cls)]
         for key in table:
             if key not in names:
-                raise ConfigError(f"{where}: unknown key {key!r}; expected one of: {', '.join(names)}")
+                raise ConfigError(f"{where}: unknown key {key!r}{did_you_mean(key, names)}; expected one of: {', '.join(names)}")
         return cls(**table)
 
     @property
