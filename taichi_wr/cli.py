@@ -173,9 +173,7 @@ def cmd_run(args, out) -> int:
     scene.check()  # every section, before any file is read or Taichi starts
     out_dir = Path(args.out) if args.out else scene.output_dir(allow_outside=args.allow_outside_output)
     if scene.job.kind == "dynamics":
-        from taichi_wr.dynamics import print_dynamics, run_dynamics  # noqa: PLC0415
-
-        from taichi_wr.dynamics import stop_messages  # noqa: PLC0415
+        from taichi_wr.dynamics import print_dynamics, run_dynamics, stop_messages  # noqa: PLC0415
 
         single = True if args.single_point else None
         summary = run_dynamics(scene, out_dir=out_dir, single_point=single, progress=not args.quiet)

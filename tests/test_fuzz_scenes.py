@@ -115,7 +115,8 @@ def test_mutated_scene_data(tmp_path_factory, scene_path, data):
     scene_data = _base(scene_path)
     for _ in range(data.draw(st.integers(1, 3))):
         op = data.draw(st.sampled_from(["value", "value", "value", "remove", "table", "key"]))
-        section = data.draw(st.sampled_from(sorted(scene_data) + ["simulation", "vehicle", "route", "conicity", "output"]))
+        section = data.draw(st.sampled_from(sorted(scene_data) + ["simulation", "vehicle", "route", "conicity", "output",
+                                                                  "irregularities", "flexible_track"]))
         table = scene_data.setdefault(section, {})
         if not isinstance(table, dict):
             continue
@@ -141,10 +142,10 @@ def test_misspelt_keys_are_named_with_did_you_mean(tmp_path_factory, scene_path,
     scene_data = _base(scene_path)
     import dataclasses  # noqa: PLC0415
 
-    from taichi_wr.scene import _SECTION_TYPES, _route_config_type  # noqa: PLC0415
+    from taichi_wr.scene import _LAZY_TYPES, _SECTION_TYPES  # noqa: PLC0415
 
     section = rng.choice(sorted(_SECTION_TYPES))
-    cls = _SECTION_TYPES[section] or _route_config_type()
+    cls = _SECTION_TYPES[section] or _LAZY_TYPES[section]()
     names = [f.name for f in dataclasses.fields(cls)]
     key = rng.choice(names)
     wrong = _typo(rng, key)
