@@ -207,13 +207,9 @@ def _assert_forces(f, label, *, physical: bool):
     normal = f.contact[..., T.C_NORMAL_FORCE]
     slots = np.arange(T.MAX_CONTACTS)[None, None, :] < ncont[..., None]
     assert np.all(normal[slots] >= 0.0) and np.all(normal[~slots] == 0.0), label
-    # Wheels with a conformal contact (the wheel more concave than the rail is convex: no Hertz
-    # ellipse) are left out of the physical bound: the mechanics' conformal fallback gives
-    # multi-MN forces there (test_conformal_contact_force_is_physical below, reported).
     conformal = ((f.contact[..., T.C_CONFORMAL] != 0.0) & slots).any(axis=2)
-    if physical:
-        big = np.abs(f.wheel[:, :, [T.W_FY, T.W_FZ]]).max(axis=2) >= 1e7
-        assert not np.any(big & ~conformal), f"{label}: a force above 10 MN in the envelope"
+    if physical:  # conformal contacts included (test_conformal_contact_force_is_physical)
+        assert np.all(np.abs(f.wheel[:, :, [T.W_FY, T.W_FZ]]) < 1e7), f"{label}: a force above 10 MN in the envelope"
     return {"no_contact": float(np.mean(none)), "no_rail": float(np.mean(dmin >= 0.5 * BIG)),
             "conformal": float(np.mean(conformal)), "max_N": float(normal.max(initial=0.0))}
 
@@ -253,10 +249,10 @@ def test_unsolved_static_pose_reports_no_contact_in_memory():
     assert not res.valid[0].any() and np.all(res.n_contacts[0] == 0)
 
 
-@pytest.mark.xfail(strict=True, reason="mechanics (not this helper's area): a conformal contact (hollow-worn LMA "
-                   "tread, wheel curvature -62 1/m, on the worn site-B rail, +9 1/m) at a 0.41 mm normal approach gets "
-                   "a 0.55 m long 'ellipse' and 9.7 MN normal force. Reported in issue 13's note, not fixed here.")
 def test_conformal_contact_force_is_physical():
+    """Found by this test before main's 3d83cc5 (Hertz lateral curvature from the overlap region): the
+    hollow-worn LMA tread on the worn site-B rail at a 0.41 mm normal approach was taken as conformal
+    (wheel curvature -62 1/m against +9 1/m), with a 0.55 m long "ellipse" and 9.7 MN. Now 0.58 MN."""
     model = _model(("LMA_hollow_worn", "LMA_hollow_worn", "site_b_worn", "site_b_worn"))
     pose = np.array([[-0.013842425404009602, 0.0062229586146765915, -0.012430696667386547, 0.006283701586689706]])
     rails = np.array([[[-0.0019347278582947515, -0.0022226769005082234, 0.0018203781526627103, 0.2661628855517749,
@@ -266,8 +262,9 @@ def test_conformal_contact_force_is_physical():
     motion = np.zeros((1, T.MOT_NCOL))
     motion[0, T.MOT_SPEED], motion[0, T.MOT_SPIN] = 27.8, 27.8 / 0.46
     f = forces_at_pose(model, pose, motion, rails)
-    assert f.contact[0, 0, 0, T.C_CONFORMAL] == 1.0 and f.contact[0, 0, 0, T.C_NORMAL_APPROACH] < 5e-4
+    assert f.contact[0, 0, 0, T.C_NORMAL_APPROACH] < 5e-4
     assert f.contact[0, 0, 0, T.C_NORMAL_FORCE] < 2e6  # 0.4 mm on a new profile gives about 1 MN by Hertz
+    assert f.contact[0, 0, 0, T.C_SEMI_A] < 0.05  # a contact patch, not a 1 m "ellipse"
 
 
 @pytest.mark.xfail(strict=True, raises=RuntimeWarning,
