@@ -373,17 +373,18 @@ def window_slope_near(model, reach: float = WINDOW_LATERAL_REACH) -> np.ndarray:
 
 
 def window_bounds(model) -> np.ndarray:
-    """(P, 2, 6) per profile set and side: steepest rail slope |dz/dq| (node values x 1.1 + 0.1, a
+    """(P, 2, 8) per profile set and side: steepest rail slope |dz/dq| (node values x 1.1 + 0.1, a
     margin for the Hermite cells between nodes), steepest wheel |tan delta|, farthest wheel point
     from the wheelset centre [m], farthest rail-table point from the rail's roll pivot [m], the
     yaw limit of the window rule [rad] (WINDOW_YAW_LIMIT, or less so that
     yaw^2 (1 + tan^2 delta) <= 1/2 for the steepest point) and the largest yaw sensitivity K
-    (window_yaw_sensitivity) (geometry._kernels.BOUND_* columns)."""
+    (window_yaw_sensitivity), and the highest rail point within WINDOW_LATERAL_REACH (plus two
+    cells) of the table's first and last node [m] (geometry._kernels.BOUND_* columns)."""
     from taichi_wr.layout import GRID_N, GRID_PIVOT_Q, GRID_PIVOT_Z, GRID_DQ, GRID_Q0, RAIL_DZDQ, RAIL_Z  # noqa: PLC0415
     from taichi_wr.layout import WHEEL_ETA, WHEEL_R, WHEEL_TAND  # noqa: PLC0415
 
     n_sets = model.wheel.shape[0]
-    out = np.zeros((n_sets, 2, 6))
+    out = np.zeros((n_sets, 2, 8))
     for p in range(n_sets):
         for k in range(2):
             g = model.rail_grid[p, k]
@@ -395,6 +396,11 @@ def window_bounds(model) -> np.ndarray:
             out[p, k, 1] = float(np.abs(wheel[:, WHEEL_TAND]).max())
             out[p, k, 2] = float(np.hypot(wheel[:, WHEEL_ETA], wheel[:, WHEEL_R]).max())
             out[p, k, 3] = float(np.hypot(q - g[GRID_PIVOT_Q], table[:, RAIL_Z] - g[GRID_PIVOT_Z]).max())
+            # The highest rail point within the window's lateral reach of each end of the table: a
+            # wheel point beyond an end that moves onto the rail meets nothing higher.
+            m = int(np.ceil(WINDOW_LATERAL_REACH / g[GRID_DQ])) + 2
+            out[p, k, 6] = float(table[:m, RAIL_Z].max()) + 1e-9
+            out[p, k, 7] = float(table[-m:, RAIL_Z].max()) + 1e-9
             tmax = float(np.abs(wheel[:, WHEEL_TAND]).max())
             out[p, k, 4] = min(WINDOW_YAW_LIMIT, float(np.arcsin(min(1.0, np.sqrt(0.5 / (1.0 + tmax * tmax))))))
     sens = _yaw_sensitivity(model, out)

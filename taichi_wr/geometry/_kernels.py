@@ -117,8 +117,10 @@ ContactScratch = ti.types.argpack(
 #: from the rail's roll pivot [m].
 #: BOUND_YAW_LIMIT, BOUND_YAW_SENS: the window rule's yaw limit [rad] and largest yaw sensitivity
 #: K [m] of the wheel points (types.window_bounds, types.window_yaw_sensitivity).
-BOUND_RAIL_SLOPE, BOUND_WHEEL_TAND, BOUND_WHEEL_REACH, BOUND_RAIL_REACH, BOUND_YAW_LIMIT, BOUND_YAW_SENS = range(6)
-BOUND_NCOL = 6
+#: BOUND_Z_END_LO, BOUND_Z_END_HI: the highest rail point near the table's first and last node [m].
+(BOUND_RAIL_SLOPE, BOUND_WHEEL_TAND, BOUND_WHEEL_REACH, BOUND_RAIL_REACH, BOUND_YAW_LIMIT, BOUND_YAW_SENS,
+ BOUND_Z_END_LO, BOUND_Z_END_HI) = range(8)
+BOUND_NCOL = 8
 
 #: Columns of the contact-window state (B, 2, WIN_NCOL) per wheel: valid (0/1), first and last
 #: wheel point of the window, and the pose and rail state of the last full scan (centre height,
@@ -846,7 +848,9 @@ def side_minimum_window(cm: ti.template(), w: ti.template(), rf: ti.template(), 
     window's dilation points included), floor =
     (1 - WINDOW_BOUND_SHARE) skin, S_i the steepest rail slope within WINDOW_LATERAL_REACH of point
     i (slope_near) and K_i its yaw sensitivity (yaw_sens); a point with no rail below it counts
-    with half its distance d to the rail table (d / 2, d / (2 K_i)); BIG when no point is outside.
+    with the larger of half its distance d to the table (d / 2, d / (2 K_i)) and, on an unrolled
+    rail, the margin of its height above the highest rail point near the nearer table end; BIG when
+    no point is outside.
     Returns (dmin, index, t, first, last, margins vec2).
     """
     p = w.p
@@ -894,10 +898,21 @@ def side_minimum_window(cm: ti.template(), w: ti.template(), rf: ti.template(), 
             best_q = qt
         in_skin = g < skin
         if full:
-            # A point with no rail below it keeps none while it cannot reach the rail table:
-            # across + K_i Y < its distance d to the table (d / 2 for each term).
+            # A point with no rail below it: half its distance d to the table (it cannot reach the
+            # table unseen), or, on an unrolled rail, its height above the highest rail point near
+            # that end (BOUND_Z_END_*: if it moves onto the table, by at most the reach, it is at
+            # least that high above it), a margin like an in-table point's with the end's slope.
+            # Either bound suffices, so the larger margin holds.
             d_edge = ti.max(q_lo - qt, qt - (q_lo + ti.cast(nv - 1, ti.f64) * cm.grid[p, k, GRID_DQ]))
             m = ti.max(ti.Vector([0.5 * d_edge, 0.5 * d_edge / cm.yaw_sens[p, k, i]]), 0.0)
+            if ok and rf.rolled == 0:
+                end = 0
+                z_end = cm.bounds[p, k, BOUND_Z_END_LO]
+                if qt > q_lo:
+                    end = nv - 1
+                    z_end = cm.bounds[p, k, BOUND_Z_END_HI]
+                m1e = (zc + pz - (z_end + rf.dz) - floor) / (2.0 * (1.0 + cm.slope_near[p, k, end]))
+                m = ti.max(m, ti.Vector([m1e, m1e / cm.yaw_sens[p, k, i]]))
             if g < BIG:
                 j = ti.cast(ti.min(ti.max((qt - q_lo) * inv_dq, 0.0), ti.cast(nv - 1, ti.f64)), ti.i32)
                 slope1 = 1.0 + cm.slope_near[p, k, j]
