@@ -79,8 +79,11 @@ def check_inputs(n_wheelsets: int, pose, motion, rails) -> tuple[np.ndarray, np.
 
 
 def pack_parameters(params: ContactParameters, device, *, normal_law: int, single_point: bool, eps_s: float,
-                    zc_offset: float, window_skin: float = 0.0) -> np.ndarray:
-    """The kernel's parameter row (1, PAR_NCOL) (forces._kernels.PAR_* layout) [SI units]."""
+                    zc_offset: float, window_skin: float = 0.0, profile_set: int = -1) -> np.ndarray:
+    """The kernel's parameter row (1, PAR_NCOL) (forces._kernels.PAR_* layout) [SI units].
+
+    profile_set: -1 (default) = wheelset b uses profile set b % P; >= 0 = that profile set.
+    """
     from taichi_wr.forces import _kernels as k  # noqa: PLC0415 - Taichi is running
 
     g_coef, g_expo = _g_law(normal_law)
@@ -102,6 +105,7 @@ def pack_parameters(params: ContactParameters, device, *, normal_law: int, singl
     par[k.PAR_ZC_OFFSET] = zc_offset
     par[k.PAR_WINDOW_SKIN] = window_skin
     par[k.PAR_LATERAL_CURV] = float(params.lateral_curvature == "overlap")
+    par[k.PAR_PROFILE_SET] = float(int(profile_set))
     return par[None, :]
 
 

@@ -81,10 +81,13 @@ _NDF = ti.types.ndarray(dtype=ti.f64)
 #: (types.NORMAL_LAW_*), the G-law's G = g_coef R^g_expo [m N^-2/3] (used when normal_law != Hertz),
 #: zc_offset = the mean nominal rolling radius [m] (pose dz -> centre height), and the contact
 #: window's skin [m] (geometry._kernels.wheel_contacts_window; 0 = every step a full scan), and
-#: overlap_curvature (1: Hertz takes the measured B of C_LATERAL_CURV, 0: the point curvatures).
+#: overlap_curvature (1: Hertz takes the measured B of C_LATERAL_CURV, 0: the point curvatures), and
+#: profile_set: the contact model's profile set this row's wheelsets use (-1: p = b % P, the
+#: broadcast rule; >= 0: that set, so that the worlds of a fleet carry their own wear states while
+#: the model holds each distinct profile set once).
 ForceOptions = ti.types.struct(
     eps_s=ti.f64, single_point=ti.i32, normal_law=ti.i32, g_coef=ti.f64, g_expo=ti.f64, zc_offset=ti.f64,
-    window_skin=ti.f64, overlap_curvature=ti.i32,
+    window_skin=ti.f64, overlap_curvature=ti.i32, profile_set=ti.i32,
 )
 
 # The outputs are three plain ndarrays. (Taichi 1.7.4 fails to compile a kernel taking two argpacks
@@ -158,6 +161,8 @@ def wheelset_forces(
     Returns the total force and moment on the wheelset (vec3, vec3).
     """
     p = b % cm.wheel.shape[0]
+    if opts.profile_set >= 0:
+        p = opts.profile_set
     zc = pose[POSE_DZ] + opts.zc_offset
     velocity, omega = wheelset_motion(pose, motion, zc)
     total_f = vec3(0.0)
@@ -238,8 +243,9 @@ def wheelset_forces(
     PAR_ZC_OFFSET,
     PAR_WINDOW_SKIN,
     PAR_LATERAL_CURV,
-) = range(17)
-PAR_NCOL = 17
+    PAR_PROFILE_SET,
+) = range(18)
+PAR_NCOL = 18
 
 
 @ti.func
@@ -265,6 +271,7 @@ def unpack_parameters(par: ti.template(), row: ti.i32):
         zc_offset=par[row, PAR_ZC_OFFSET],
         window_skin=par[row, PAR_WINDOW_SKIN],
         overlap_curvature=ti.cast(par[row, PAR_LATERAL_CURV], ti.i32),
+        profile_set=ti.cast(par[row, PAR_PROFILE_SET], ti.i32),
     )
     return mat, opts
 

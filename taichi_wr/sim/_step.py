@@ -113,11 +113,12 @@ SimControl = ti.types.struct(
 )
 
 #: Model arrays of the time loop beyond the contact tables: the forces' parameters (1 or W, PAR_NCOL)
-#: (forces._kernels.PAR_*; row w % rows, so single- and multi-point worlds share a launch), the packed vehicle parameters (V, N_VEHICLE_PARAMS) and the route table
-#: (N, 4) [curvature, cant angle, dcant/ds, dcurvature/ds] at s = i ds, and the track irregularity
+#: (forces._kernels.PAR_*; row w % rows, so single- and multi-point worlds share a launch), the packed vehicle parameters (V, N_VEHICLE_PARAMS), the route tables
+#: (R, N, 4) [curvature, cant angle, dcant/ds, dcurvature/ds] at s = i ds, route w % R (a fleet's
+#: worlds on different curves; R = 1: one route for all), and the track irregularity
 #: (track.irregularities.Irregularity): rail displacements (1 or W, M, 4) [left dy, left dz, right dy,
 #: right dz] at s = irr_s0 + i irr_ds and their s-derivatives (same shape); row w % rows.
-SimModel = ti.types.argpack(force_par=_ND2, vehicle_par=_ND2, route_table=_ND2, irr_table=_ND3, irr_slope=_ND3)
+SimModel = ti.types.argpack(force_par=_ND2, vehicle_par=_ND2, route_table=_ND3, irr_table=_ND3, irr_slope=_ND3)
 
 #: Per-world state: q, qd, the previous accelerations (W, 38) and the world record (W, WORLD_NCOL).
 SimState = ti.types.argpack(q=_ND2, qd=_ND2, qdd=_ND2, qdd_prev=_ND2, world=_ND2)
@@ -248,8 +249,9 @@ def accelerations(cm: ti.template(), model: ti.template(), state: ti.template(),
     v = w % model.vehicle_par.shape[0]
     s = state.world[w, WORLD_DISTANCE]
     speed = state.world[w, WORLD_SPEED]
+    route = w % model.route_table.shape[0]
     for body in range(D.N_BODIES):
-        sample = route_sample(model.route_table, ctl.route_ds, s + body_station_ti(model.vehicle_par, v, body))
+        sample = route_sample(model.route_table, route, ctl.route_ds, s + body_station_ti(model.vehicle_par, v, body))
         for j in ti.static(range(4)):
             work.body_track[w, body, j] = sample[j]
     flexible = flexible_on(track)

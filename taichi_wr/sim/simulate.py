@@ -29,7 +29,8 @@ from taichi_wr.forces import forces_at_pose, normal_law_code, pack_parameters
 from taichi_wr.geometry import ContactOptions, solve_static
 from taichi_wr.mechanics import ContactParameters
 from taichi_wr.sim import layout as L
-from taichi_wr.track.route import Route, route_table
+from taichi_wr.fleet import model_set
+from taichi_wr.track.route import Route, route_tables
 from taichi_wr.types import (
     C_NCOL_FORCES,
     MAX_CONTACTS,
@@ -142,18 +143,30 @@ class SimulationResult:
         return out
 
 
+def _per_world(value, kind, n_worlds: int, what: str) -> list:
+    """A value or a sequence of 1 or W values as a list (length 1 or W)."""
+    items = [value] if isinstance(value, kind) else list(value)
+    if len(items) not in (1, n_worlds) or not all(isinstance(v, kind) for v in items):
+        raise ConfigError(f"{what}: expected one {kind.__name__} or {n_worlds} of them, got {len(items)}")
+    return items
+
+
 class Simulation:
-    """W vehicles on one contact model and route, stepped by the fused kernel.
+    """W vehicles, each with its own parameters, stepped by the fused kernel (one compile for all).
 
     Args:
-        contact_model: :class:`taichi_wr.layout.ContactModel` (P = 1 or 4 W profile sets).
+        contact_model: :class:`taichi_wr.layout.ContactModel`: P = 1 or 4 W profile sets (wheelset
+            b = 4 w + a uses set b % P), or any P with ``profile_sets``
+            (:func:`taichi_wr.fleet.stack_models`).
         vehicles: :class:`VehicleParameters` or a sequence of 1 or W of them.
-        route: :class:`Route`.
+        route: :class:`Route` or a sequence of 1 or W of them (world w runs on route w % R).
         speeds: forward speed(s) [m/s], scalar or (W,).
         distance: run length [m] of each world (the carbody centre travels this far).
         start: carbody-centre station at the start [m]; None puts the last wheelset at s = 0.
-        contact: :class:`ContactParameters`; options: :class:`SimulationOptions`.
+        contact: :class:`ContactParameters` or a sequence of 1 or W (friction, Kalker factor,
+            elastic constants, rolling curvature per world); options: :class:`SimulationOptions`.
         n_worlds: W.
+        profile_sets: None, or (W,) ints: the profile set (0..P-1) of each world's four wheelsets.
         irregularity: :class:`taichi_wr.track.irregularities.Irregularity` (1 or W tables) seen by
             the wheelsets at their stations; None = perfect track (a zero table: the same arithmetic
             as no irregularity at all, bit for bit).
@@ -161,8 +174,8 @@ class Simulation:
             flexible Zhai track, n_sections moving sections per world, stepped in the same launch).
     """
 
-    def __init__(self, contact_model, vehicles, route: Route, *, speeds, distance: float, start: float | None = None,
-                 contact: ContactParameters | None = None, options: SimulationOptions | None = None, n_worlds: int = 1,
+    def __init__(self, contact_model, vehicles, route, *, speeds, distance: float, start: float | None = None,
+                 contact=None, options: SimulationOptions | None = None, n_worlds: int = 1, profile_sets=None,
                  irregularity=None, track=None):
         self.options = options or SimulationOptions()
         if track is not None:
@@ -171,28 +184,40 @@ class Simulation:
             if not isinstance(track, TrackParameters):
                 raise ConfigError(f"track: expected None (rigid) or a TrackParameters, got {type(track).__name__}")
         self.track = track
-        self.contact = contact or ContactParameters()
         if not (isinstance(n_worlds, int) and n_worlds >= 1):
             raise ConfigError(f"n_worlds: expected a positive integer, got {n_worlds!r}")
         self.n_worlds = n_worlds
+        self.contacts = _per_world(contact or ContactParameters(), ContactParameters, n_worlds, "contact")
+        self.contact = self.contacts[0]
         self.model = contact_model
-        if contact_model.wheel.shape[0] not in (1, 4 * n_worlds):
-            raise ConfigError(f"contact model: {contact_model.wheel.shape[0]} profile sets for {4 * n_worlds} wheelsets")
+        n_sets = contact_model.wheel.shape[0]
+        if profile_sets is None:
+            if n_sets not in (1, 4 * n_worlds):
+                raise ConfigError(f"contact model: {n_sets} profile sets for {4 * n_worlds} wheelsets")
+            self.profile_sets = None
+        else:
+            ps = np.broadcast_to(np.asarray(profile_sets), (n_worlds,))
+            if ps.dtype.kind not in "iu" or np.any(ps < 0) or np.any(ps >= n_sets):
+                raise ConfigError(f"profile_sets: expected {n_worlds} integers in 0..{n_sets - 1}, got {ps.tolist()}")
+            self.profile_sets = ps.astype(np.int64).copy()
         self.vp = np.ascontiguousarray(pack_vehicle(vehicles))
         if self.vp.shape[0] not in (1, n_worlds):
             raise ConfigError(f"vehicles: expected 1 or {n_worlds} parameter sets, got {self.vp.shape[0]}")
-        r0 = self.vp[:, VP.P_R0]
-        if np.any(np.abs(r0 - contact_model.layout.r0_mean) > 1e-9):
-            raise ConfigError(
-                f"vehicle r0 {r0.tolist()} m differs from the contact model's nominal radius "
-                f"{contact_model.layout.r0_mean} m (track r0_mm)"
-            )
+        for w in range(n_worlds):
+            r0 = float(self.vp[w % self.vp.shape[0], VP.P_R0])
+            model_r0 = self._set_model(w).layout.r0_mean
+            if abs(r0 - model_r0) > 1e-9:
+                raise ConfigError(
+                    f"vehicle r0 {r0} m (world {w}) differs from the contact model's nominal radius "
+                    f"{model_r0} m (track r0_mm)"
+                )
         speeds = np.broadcast_to(np.asarray(speeds, dtype=np.float64), (n_worlds,)).copy()
         if not np.all(np.isfinite(speeds)) or np.any(np.abs(speeds) > 150.0):
             raise ConfigError(f"speed: expected finite speeds below 150 m/s, got {speeds.tolist()}")
         if not (math.isfinite(distance) and distance > 0):
             raise ConfigError(f"distance: expected a positive run length in m, got {distance!r}")
-        self.route = route
+        self.routes = _per_world(route, Route, n_worlds, "route")
+        self.route = self.routes[0]
         lc, lw = float(self.vp[0, VP.P_LC]), float(self.vp[0, VP.P_LW])
         self.start = lc + lw if start is None else float(start)
         self.speeds = speeds
@@ -201,13 +226,20 @@ class Simulation:
         self.single_point = tuple(bool(x) for x in (sp if isinstance(sp, (tuple, list)) else [sp]))
         if len(self.single_point) not in (1, n_worlds):
             raise ConfigError(f"simulation.single_point: expected one flag or {n_worlds}, got {len(self.single_point)}")
-        # The centred wheelset's rolling radius: the spin that rolls it free of longitudinal creep.
-        centred = solve_static(contact_model, np.zeros(1), 0.0, ContactOptions(roll=0.0))
-        if int(centred.status[0]) != int(Status.OK):
-            raise ConfigError("contact model: no contact for the centred wheelset (check the profiles and layout)")
-        self.spin_radius = float(centred.c1_field("rolling_radius")[0].mean())
-        self._touch_dz = float(centred.dz[0])  # centre height (minus r0) where the centred wheels touch
-        self._table, self._ds = route_table(route)
+        # The centred wheelset's rolling radius (per profile set): the spin that rolls it free of
+        # longitudinal creep, and the centre height (minus r0) where the centred wheels touch.
+        self._centred = {}
+        for w in range(n_worlds):
+            p = self._set_index(w)
+            if p not in self._centred:
+                centred = solve_static(self._set_model(w), np.zeros(1), 0.0, ContactOptions(roll=0.0))
+                if int(centred.status[0]) != int(Status.OK):
+                    raise ConfigError("contact model: no contact for the centred wheelset (check the profiles and layout)")
+                self._centred[p] = (float(centred.c1_field("rolling_radius")[0].mean()), float(centred.dz[0]))
+        self.spin_radii = np.array([self._centred[self._set_index(w)][0] for w in range(n_worlds)])
+        self.spin_radius = float(self.spin_radii[0])
+        self._touch_dz = self._centred[self._set_index(0)][1]
+        self._table, self._ds = route_tables(self.routes)
         if irregularity is None:
             from taichi_wr.track.irregularities import build_irregularity  # noqa: PLC0415
 
@@ -219,6 +251,31 @@ class Simulation:
         self.irregularity = irregularity
         self._build_device()
         self.reset()
+
+    def _set_index(self, w: int) -> int:
+        """World w's profile set for the settling and the spin radius (-1: the model's own P sets)."""
+        if self.profile_sets is not None:
+            return int(self.profile_sets[w])
+        return 0 if self.model.wheel.shape[0] == 1 else -1
+
+    def _set_model(self, w: int):
+        p = self._set_index(w)
+        return self.model if p < 0 else model_set(self.model, p)
+
+    def force_parameters(self) -> np.ndarray:
+        """The forces' parameter rows (1 or W, PAR_NCOL) (forces._kernels.PAR_*): one row when every
+        world shares them, else one per world (friction, method, profile set, nominal radius)."""
+        o, W = self.options, self.n_worlds
+        per_world = len(self.contacts) > 1 or len(self.single_point) > 1 or self.profile_sets is not None
+        rows = W if per_world else 1
+        return np.concatenate([
+            pack_parameters(self.contacts[w % len(self.contacts)], self.device,
+                            normal_law=normal_law_code(o.normal_law),
+                            single_point=self.single_point[w % len(self.single_point)], eps_s=0.05,
+                            zc_offset=self._set_model(w).layout.r0_mean, window_skin=o.window_skin,
+                            profile_set=-1 if self.profile_sets is None else int(self.profile_sets[w]))
+            for w in range(rows)
+        ])
 
     # -- device state ---------------------------------------------------------------------------------
     def _build_device(self) -> None:
@@ -237,11 +294,7 @@ class Simulation:
             out.from_numpy(np.ascontiguousarray(arr, dtype=np.float64))
             return out
 
-        par = np.concatenate([
-            pack_parameters(self.contact, self.device, normal_law=normal_law_code(o.normal_law), single_point=sp,
-                            eps_s=0.05, zc_offset=self.model.layout.r0_mean, window_skin=o.window_skin)
-            for sp in self.single_point
-        ])
+        par = self._par = self.force_parameters()
         irr = self.irregularity
         self._model = _step.SimModel(force_par=up(par), vehicle_par=up(self.vp), route_table=up(self._table),
                                      irr_table=up(irr.table), irr_slope=up(irr.table_ds))
@@ -295,10 +348,11 @@ class Simulation:
         qd = np.zeros((W, D.N_DOF))
         loads = np.atleast_2d(static_wheel_loads(self.vp))  # (V, 4) [N] per wheelset
         self._settled = {}  # w -> the wheelset heights on rigid rails (initial_track_state uses them)
-        settled = {}  # worlds with the same loads, speed and method settle alike
+        settled = {}  # worlds with the same loads, speed, forces' parameters and profiles settle alike
         for w in range(W):
             target = loads[w % loads.shape[0]]
-            key = (tuple(target), float(self.speeds[w]), self.single_point[w % len(self.single_point)])
+            key = (tuple(target), float(self.speeds[w]), self._par[w % self._par.shape[0]].tobytes(),
+                   self._set_index(w))
             if key not in settled:
                 settled[key] = self._settle(target, w)
             self._settled[w] = settled[key]
@@ -331,7 +385,8 @@ class Simulation:
         from taichi_wr.track.flexible import pack_track  # noqa: PLC0415
 
         single = self.single_point[w % len(self.single_point)]
-        key = (w % self.vp.shape[0], single, float(self.speeds[w]), tuple(target))
+        key = (w % self.vp.shape[0], single, float(self.speeds[w]), tuple(target),
+               self._par[w % self._par.shape[0]].tobytes(), self._set_index(w))
         cache = self.__dict__.setdefault("_track_settle_cache", {})
         if key in cache:
             return cache[key]
@@ -343,15 +398,16 @@ class Simulation:
         sec = TC.wheelset_section(p.n_sections)
         motion = np.zeros((4, MOT_NCOL))
         motion[:, MOT_SPEED] = self.speeds[w]
-        motion[:, MOT_SPIN] = self.speeds[w] / self.spin_radius
+        model = self._set_model(w)
+        motion[:, MOT_SPIN] = self.speeds[w] / self._centred[self._set_index(w)][0]
         dz, rails = dz_rigid, np.zeros((4, 2, 6))
         x = np.zeros((p.n_sections, p.layout.n_dof))
         for _ in range(20):
             pose = np.zeros((4, 4))
             pose[:, 1] = dz
-            res = forces_at_pose(self.model, pose, motion, rails, params=self.contact,
+            res = forces_at_pose(model, pose, motion, rails, params=self.contacts[w % len(self.contacts)],
                                  normal_law=self.options.normal_law, single_point=single)
-            wheel = TC.rail_loads_numpy(self.model.rail_grid, res.contact, res.n_contacts, rails, xw)
+            wheel = TC.rail_loads_numpy(model.rail_grid, res.contact, res.n_contacts, rails, xw)
             loads = TC.section_loads(p, wheel)
             for j in range(p.n_sections):
                 x[j] = TR.static_solution(p, loads[j], float(shifts[j]), matrices=self._track_matrices(float(shifts[j])))
@@ -380,19 +436,21 @@ class Simulation:
         """Wheelset heights dz (4,) [m] at y = roll = yaw = 0 whose vertical contact force is ``target``
         (on rails in the states ``rails`` (4, 2, 6), default rigid)."""
         nb = 4
-        model = self.model
-        touch = self._touch_dz + (0.0 if rails is None else rails[:, :, 1].mean(axis=1))
-        if model.wheel.shape[0] > 1:
-            raise ConfigError("per-wheelset profile sets: the settling of the initial state needs P = 1 (not yet)")
+        if self._set_index(w) < 0:
+            raise ConfigError("per-wheelset profile sets (P = 4 W): the settling of the initial state needs one set "
+                              "per world (use profile_sets with a stacked model, taichi_wr.fleet.stack_models)")
+        model = self._set_model(w)
+        spin_radius, touch_dz = self._centred[self._set_index(w)]
+        touch = touch_dz + (0.0 if rails is None else rails[:, :, 1].mean(axis=1))
         motion = np.zeros((nb, MOT_NCOL))
         motion[:, MOT_SPEED] = self.speeds[w]
-        motion[:, MOT_SPIN] = self.speeds[w] / self.spin_radius
+        motion[:, MOT_SPIN] = self.speeds[w] / spin_radius
         dz = touch - 5e-5
         law = self.options.normal_law
         for _ in range(60):
             pose = np.zeros((nb, 4))
             pose[:, 1] = dz
-            res = forces_at_pose(model, pose, motion, rails, params=self.contact, normal_law=law,
+            res = forces_at_pose(model, pose, motion, rails, params=self.contacts[w % len(self.contacts)], normal_law=law,
                                  single_point=self.single_point[w % len(self.single_point)])
             fz = res.wheelset[:, 2]
             # N ~ delta^1.5: dN/d(-dz) = 1.5 N / delta; start from a guess when out of contact.
@@ -437,7 +495,7 @@ class Simulation:
         world[:, L.WORLD_SPEED] = self.speeds
         world[:, L.WORLD_END] = self.start + self.distance * np.sign(self.speeds + (self.speeds == 0))
         world[:, L.WORLD_STATUS] = int(Status.OK)
-        world[:, L.WORLD_SPIN_RADIUS] = self.spin_radius
+        world[:, L.WORLD_SPIN_RADIUS] = self.spin_radii
         world[:, [L.WORLD_EVENT_WHEELSET, L.WORLD_EVENT_SIDE]] = -1
         if np.any(self.speeds < 0):
             raise ConfigError("speed: running backwards along the route is not supported by the time loop yet")

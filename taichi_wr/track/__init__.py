@@ -16,6 +16,7 @@ from taichi_wr.track.route import (
     equilibrium_speed_kmh,
     route_sample_taichi,
     route_table,
+    route_tables,
     unbalanced_acceleration,
 )
 
@@ -28,5 +29,6 @@ __all__ = [
     "equilibrium_speed_kmh",
     "route_sample_taichi",
     "route_table",
+    "route_tables",
     "unbalanced_acceleration",
 ]

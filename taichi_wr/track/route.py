@@ -282,14 +282,37 @@ def route_table(route: Route, ds: float = ROUTE_TABLE_DS) -> tuple[np.ndarray, f
     return np.ascontiguousarray(table), ds
 
 
-def route_sample_taichi(table: np.ndarray, ds: float, s) -> np.ndarray:
-    """Evaluate ``route_sample`` (the Taichi lookup) at every s; returns (..., 4) like the table's columns."""
+def route_tables(routes, ds: float = ROUTE_TABLE_DS) -> tuple[np.ndarray, float]:
+    """Lookup tables of R routes stacked for the fleet kernel: ``(tables (R, N, 4), ds)``.
+
+    Each is :func:`route_table`; a route shorter than the longest is padded with copies of its
+    last row (values constant, rates 0): beyond a route's end the lookup then returns exactly the
+    last node's values, which is what clamping at the end does (to the rounding of the last cell's
+    interpolation at t = 1 for the unpadded table).
+    """
+    routes = [routes] if isinstance(routes, Route) else list(routes)
+    if not routes:
+        raise ConfigError("route_tables: expected at least one route")
+    tables = [route_table(r, ds)[0] for r in routes]
+    n = max(t.shape[0] for t in tables)
+    out = np.empty((len(tables), n, 4))
+    for i, t in enumerate(tables):
+        out[i, : t.shape[0]] = t
+        out[i, t.shape[0]:] = t[-1]
+    return out, float(ds)
+
+
+def route_sample_taichi(table: np.ndarray, ds: float, s, route=0) -> np.ndarray:
+    """Evaluate ``route_sample`` (the Taichi lookup) at every s; returns (..., 4) like the table's columns.
+
+    table: (N, 4) or (R, N, 4) (:func:`route_tables`); route: which of the R tables (scalar or like s).
+    """
     from taichi_wr import _runtime
 
     _runtime.ensure_initialized()
     from taichi_wr.track import _kernels
 
-    return _kernels.route_sample_array(table, ds, s)
+    return _kernels.route_sample_array(table, ds, s, route)
 
 
 def equilibrium_cant_mm(speed_kmh, radius_m, rail_centre_distance_m: float = 1.5, g: float = G):
