@@ -1,5 +1,5 @@
-"""Command line: ``taichi-wr run SCENE``, ``taichi-wr geometry ...``, ``taichi-wr conicity ...``,
-``taichi-wr assess RUN_DIR``.
+"""Command line: ``taichi-wr run SCENE``, ``taichi-wr sweep SCENE --out DIR``, ``taichi-wr geometry ...``,
+``taichi-wr conicity ...``, ``taichi-wr assess RUN_DIR``.
 
 Errors in input (files, options, scene keys) print one line ``taichi-wr: error: ...`` and exit
 with status 2; no traceback.
@@ -187,6 +187,31 @@ def cmd_run(args, out) -> int:
     return 0
 
 
+def cmd_sweep(args, out) -> int:
+    from taichi_wr.sweep import plot_heatmap, print_summary, run_sweep  # noqa: PLC0415
+    from taichi_wr.sweep.report import DEFAULT_METRIC  # noqa: PLC0415
+
+    if args.chunk_size is not None and args.chunk_size < 1:
+        raise ConfigError(f"--chunk-size: expected a positive number of cases, got {args.chunk_size}")
+    overrides = [*args.override, *([f'job.arch="{args.arch}"'] if args.arch else [])]
+    summary = run_sweep(args.scene, args.out, overrides=overrides, workers=args.workers, scheduler=args.scheduler,
+                        chunk_size=args.chunk_size, progress=not args.quiet)
+    plot = args.plot
+    params = summary["params"]
+    if plot is None and len(params) >= 2 and summary["rows"]:
+        plot = DEFAULT_METRIC[summary["kind"]]
+    if plot:
+        parts = plot.split(":")
+        if len(parts) not in (1, 3) or (len(parts) == 1 and len(params) < 2):
+            raise ConfigError(f"--plot {plot!r}: expected METRIC (over the first two swept keys) or METRIC:X:Y")
+        metric, x, y = (parts[0], params[0], params[1]) if len(parts) == 1 else parts
+        path = Path(args.out) / f"heatmap_{metric}.png"
+        summary["files"]["heatmap"] = str(plot_heatmap(summary["table"], metric, x, y, path,
+                                                       title=f"{summary['name']}: {metric}"))
+    print_summary(summary, out)
+    return 0
+
+
 def cmd_geometry(args, out) -> int:
     from taichi_wr.scene import scene_from_dict  # noqa: PLC0415
     from taichi_wr.study import run_geometry  # noqa: PLC0415
@@ -269,6 +294,21 @@ def build_parser() -> argparse.ArgumentParser:
                           "the single-point method alongside for comparison)")
     _add_rerun_options(run, decimation=True)
     run.set_defaults(func=cmd_run)
+
+    sw = sub.add_parser("sweep", help="run the [sweep] of a scene: many cases in batched runs, resumable Parquet results")
+    sw.add_argument("scene", help="scene file with a [sweep] table, e.g. scenes/sweep_speed_radius.toml")
+    sw.add_argument("--out", required=True, help="results folder (re-running the same command finishes an interrupted sweep)")
+    sw.add_argument("--workers", type=int, metavar="N", help="start a local Dask cluster of N worker processes (localhost)")
+    sw.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="send the chunks to this existing Dask scheduler")
+    sw.add_argument("--chunk-size", type=int, metavar="K", help="cases per batched run (default [sweep] chunk_size, else 32 "
+                                                                "dynamics / 64 geometry)")
+    sw.add_argument("-o", "--override", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                    help="change one scene value for every case (repeatable)")
+    sw.add_argument("--arch", choices=("cpu", "cuda"), help="Taichi arch (overrides job.arch)")
+    sw.add_argument("--plot", metavar="METRIC[:X:Y]", help="heat map of METRIC over two swept keys (default: the first "
+                                                            "two, max_Y_over_Q / two_point_share)")
+    sw.add_argument("--quiet", action="store_true", help="no progress bar")
+    sw.set_defaults(func=cmd_sweep)
 
     geo = sub.add_parser("geometry", help="static multi-point contact geometry over poses")
     _add_profile_options(geo)

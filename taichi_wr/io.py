@@ -120,7 +120,33 @@ def load_profiles(scene: Scene):
             pair.append(read_profile(file, kind=kind, **opts))
         out.append(pair)
     (wl, wr), (rl, rr) = out
+    if p.wheel_wear:
+        wl, wr = (_worn(prof, p.wheel_wear) for prof in (wl, wr))
     return wl, wr, rl, rr
+
+
+#: Keys of ``[profiles] wheel_wear`` and their defaults [mm] (profiles/LMA_hollow_worn.txt's groove).
+WHEEL_WEAR_DEFAULTS = {"depth_mm": 0.0, "width_mm": 40.0, "centre_mm": 4.5}
+
+
+def _worn(profile, wear: dict):
+    """The hollow-worn wheel of ``[profiles] wheel_wear`` (depth 0: the profile itself)."""
+    from taichi_wr.profiles import hollow_wear  # noqa: PLC0415
+
+    values = dict(WHEEL_WEAR_DEFAULTS)
+    for key, value in wear.items():
+        if key not in WHEEL_WEAR_DEFAULTS:
+            raise ConfigError(f"[profiles] wheel_wear: unknown key {key!r}; expected one of: {', '.join(WHEEL_WEAR_DEFAULTS)}")
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise ConfigError(f"[profiles] wheel_wear.{key} = {value!r}: expected a finite number in mm")
+        values[key] = float(value)
+    if values["depth_mm"] == 0.0:
+        return profile
+    try:
+        return hollow_wear(profile, depth=values["depth_mm"] * 1e-3, width=values["width_mm"] * 1e-3,
+                           centre=values["centre_mm"] * 1e-3)
+    except ConfigError as exc:
+        raise ConfigError(f"[profiles] wheel_wear: {exc}") from None
 
 
 def contact_options(scene: Scene, layout: TrackLayout) -> ContactOptions:

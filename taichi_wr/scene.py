@@ -70,6 +70,12 @@ class ProfilesConfig:
     ``z_up``, ``units``, ``flange_side``, ``delimiter``, ``skip_header``; MiniProf: ``mirror_y``,
     ``mirror_z``; all: ``bounds = [ymin_mm, ymax_mm]``, ``trim = true``). Defaults: none (a wheel and a
     rail must be given).
+
+    ``wheel_wear`` applies :func:`taichi_wr.profiles.hollow_wear` to both wheels: a table
+    ``{ depth_mm = D, width_mm = 40, centre_mm = 4.5 }`` (canonical u from the taping line, mm;
+    width and centre default to those of profiles/LMA_hollow_worn.txt); ``depth_mm = 0`` or no table
+    leaves the wheels as read. A wear state is then one scene key (``profiles.wheel_wear.depth_mm``)
+    that a ``[sweep]`` can vary.
     """
 
     wheel: str = ""
@@ -80,6 +86,7 @@ class ProfilesConfig:
     rail_right: str = ""
     wheel_options: dict = field(default_factory=dict)
     rail_options: dict = field(default_factory=dict)
+    wheel_wear: dict = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -282,6 +289,32 @@ class ViewerConfig:
 
 
 @dataclass(frozen=True)
+class SweepConfig:
+    """A parametric sweep over scene keys (``[sweep]``; ``taichi-wr sweep SCENE``; docs/sweeps.md).
+
+    Attributes:
+        mode: "grid" (default: every combination of the ``parameters`` lists), "list" (the explicit
+            ``cases``) or "random" (``samples`` seeded draws).
+        parameters: {dotted scene key: values}. grid: a list of values per key; random: ``[lo, hi]``
+            (uniform, numbers) or ``{ choices = [...] }`` per key. Keys name any scene value, e.g.
+            ``"simulation.speed_kmh"``, ``"route.radius_m"``, ``"contact.friction_coefficient"``,
+            ``"vehicle.overrides.ksy"``, ``"profiles.wheel_wear.depth_mm"``.
+        cases: list mode: a list of tables {dotted key: value}, one per case.
+        samples: random mode: number of cases (> 0). seed: random mode's seed (0).
+        chunk_size: cases per batched simulation (0 = default: 32 dynamics, 64 geometry cases).
+        timeseries: also write each dynamics case's time series (timeseries/case-*.parquet).
+    """
+
+    mode: str = "grid"
+    parameters: dict = field(default_factory=dict)
+    cases: list = field(default_factory=list)
+    samples: int = 0
+    seed: int = 0
+    chunk_size: int = 0
+    timeseries: bool = False
+
+
+@dataclass(frozen=True)
 class Scene:
     """A parsed scene file. ``path`` is the file it came from (profiles resolve against it)."""
 
@@ -303,6 +336,7 @@ class Scene:
     #: ``[flexible_track]``: taichi_wr.track.flexible.TrackParameters overrides (SI units, strict
     #: keys), used when ``[simulation] track = "flexible"``. (``[track]`` is the wheelset/rail layout.)
     flexible_track: typing.Any = field(default_factory=lambda: _flexible_track_type()())
+    sweep: SweepConfig = field(default_factory=SweepConfig)
     path: str = ""
 
     def resolve(self, relative: str) -> Path:
@@ -330,6 +364,7 @@ _SECTION_TYPES = {
     "route": None,  # taichi_wr.track.route.RouteConfig (imported on use)
     "irregularities": None,  # taichi_wr.track.irregularities.IrregularityConfig (imported on use)
     "flexible_track": None,  # taichi_wr.track.flexible.TrackParameters (imported on use)
+    "sweep": SweepConfig,
 }
 _CHOICES = {
     ("job", "kind"): ("geometry", "conicity", "dynamics"),
@@ -342,6 +377,7 @@ _CHOICES = {
     ("job", "arch"): ("cpu", "cuda"),
     ("contact", "spacing"): ("arc", "lateral"),
     ("contact", "tread"): ("worn", "conical"),
+    ("sweep", "mode"): ("grid", "list", "random"),
 }
 
 
@@ -377,6 +413,10 @@ def _check_value(where: str, section: str, key: str, value, default):
         if not isinstance(value, dict):
             raise ConfigError(f"{where}: {name} = {value!r}: expected a table")
         return dict(value)
+    if isinstance(default, list):
+        if not isinstance(value, list):
+            raise ConfigError(f"{where}: {name} = {value!r}: expected an array")
+        return list(value)
     # typing.Any fields (y_mm, yaw_mrad): a "START:STOP:STEP" string, a number or a list of numbers.
     ok = isinstance(value, str) or (isinstance(value, (int, float)) and not isinstance(value, bool))
     if isinstance(value, list):

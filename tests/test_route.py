@@ -233,3 +233,26 @@ def test_taichi_lookup_equals_numpy(direction):
 def test_importing_track_does_not_import_taichi():
     code = "import sys, taichi_wr.track; assert 'taichi' not in sys.modules"
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_stacked_route_tables_look_up_each_route():
+    """route_tables stacks R routes (R, N, 4), padding the shorter with its last row; the lookup of
+    route r equals route r's own NumPy functions (a fleet's worlds on different curves), and
+    beyond a padded route's end the values are those of its last node."""
+    from taichi_wr.track.route import route_tables  # noqa: PLC0415
+
+    routes = [Route(RouteConfig(radius_m=300.0, cant_mm=100.0)),
+              Route(RouteConfig(direction="right", radius_m=800.0, cant_mm=60.0, arc_m=90.0))]
+    tables, ds = route_tables(routes)
+    assert tables.shape == (2, route_table(routes[0])[0].shape[0], 4)
+    rng = np.random.default_rng(5)
+    for k, r in enumerate(routes):
+        s = rng.uniform(0.0, r.length, 5000)
+        s = s[np.min(np.abs(s[:, None] - r.knots[None, :]), axis=1) > 1e-9]
+        got = route_sample_taichi(tables, ds, s, route=k)
+        ref = np.stack([r.curvature(s), r.cant_angle(s), r.dcant_ds(s), r.dcurvature_ds(s)], axis=-1)
+        scale = np.max(np.abs(ref), axis=0)
+        np.testing.assert_allclose(got, ref, rtol=0, atol=_TABLE_TOLERANCE * scale.max())
+    beyond = route_sample_taichi(tables, ds, np.array([routes[1].length + 5.0, 1e4]), route=1)
+    np.testing.assert_array_equal(beyond[:, :2], np.broadcast_to(route_table(routes[1])[0][-1, :2], (2, 2)))
+    np.testing.assert_array_equal(beyond[:, 2:], 0.0)

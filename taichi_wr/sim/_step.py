@@ -46,6 +46,7 @@ from taichi_wr.sim.layout import (
     LOGC_FORCE_Z,
     LOGC_NCOL,
     LOGC_RAIL_Z,
+    LOGC_TGAMMA,
     LOGW_DMIN,
     LOGW_NCONT,
     LOGW_NCOL,
@@ -70,6 +71,10 @@ from taichi_wr.track._kernels import route_sample
 from taichi_wr.types import (
     BIG,
     C_ANGLE,
+    C_CREEP_FORCE_1,
+    C_CREEP_FORCE_2,
+    C_CREEP_X,
+    C_CREEP_Y,
     C_FORCE_Y,
     C_FORCE_Z,
     C_NORMAL_FORCE,
@@ -235,6 +240,9 @@ def write_log_row(state: ti.template(), work: ti.template(), w: ti.i32, row: ti.
                     work.log[w, row, cb + LOGC_FORCE_Y] = work.contact_out[b, k, c, C_FORCE_Y]
                     work.log[w, row, cb + LOGC_FORCE_Z] = work.contact_out[b, k, c, C_FORCE_Z]
                     work.log[w, row, cb + LOGC_RAIL_Z] = work.contact_out[b, k, c, C_RAIL_Z]
+                    work.log[w, row, cb + LOGC_TGAMMA] = ti.abs(
+                        work.contact_out[b, k, c, C_CREEP_FORCE_1] * work.contact_out[b, k, c, C_CREEP_X]
+                        + work.contact_out[b, k, c, C_CREEP_FORCE_2] * work.contact_out[b, k, c, C_CREEP_Y])
 
 
 @ti.func

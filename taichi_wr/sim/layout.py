@@ -20,7 +20,9 @@ Log row, ``log`` (W, rows, LOG_NCOL):
         contact; capped at 1 m where no rail is below);
     LOG_CONTACT + LOGC_NCOL ((2 a + k) C + c) + j: contact slot c of that wheel: normal force [N],
         position on the wheel profile (canonical u [m]), on the rail (outward q [m]), contact angle
-        [rad], contact force on the wheel F_y, F_z in track axes [N], height on the rail (its own frame) [m];
+        [rad], contact force on the wheel F_y, F_z in track axes [N], height on the rail (its own frame) [m],
+        the wear number T gamma = |T_x xi_x + T_y xi_y| [N] (creep forces in the contact plane times
+        the longitudinal and lateral creepages; spin left out, as in the usual T-gamma wear models);
         all 0 in an empty slot.
 """
 
@@ -48,8 +50,8 @@ N_LOG_BODY_DOF = 6
 LOGWS_NCOL = 5
 LOGW_Y, LOGW_Q, LOGW_NCONT, LOGW_DMIN = range(4)
 LOGW_NCOL = 4
-LOGC_NORMAL_FORCE, LOGC_WHEEL_U, LOGC_RAIL_Q, LOGC_ANGLE, LOGC_FORCE_Y, LOGC_FORCE_Z, LOGC_RAIL_Z = range(7)
-LOGC_NCOL = 7
+LOGC_NORMAL_FORCE, LOGC_WHEEL_U, LOGC_RAIL_Q, LOGC_ANGLE, LOGC_FORCE_Y, LOGC_FORCE_Z, LOGC_RAIL_Z, LOGC_TGAMMA = range(8)
+LOGC_NCOL = 8
 
 LOG_TIME = 0
 LOG_DISTANCE = 1
@@ -63,7 +65,8 @@ SIDE_LABELS = ("left", "right")
 BODY_LABELS = ("carbody", "bogie1", "bogie2")
 DOF_LABELS = ("x", "y", "z", "roll", "pitch", "yaw")
 WHEELSET_DOF_LABELS = ("x", "y", "z", "roll", "yaw")
-CONTACT_LABELS = ("normal_force_N", "wheel_u_m", "rail_q_m", "contact_angle_rad", "force_y_N", "force_z_N", "rail_z_m")
+CONTACT_LABELS = ("normal_force_N", "wheel_u_m", "rail_q_m", "contact_angle_rad", "force_y_N", "force_z_N", "rail_z_m",
+                  "tgamma_N")
 
 
 def wheel_column(a: int, k: int, j: int) -> int:
