@@ -225,7 +225,8 @@ def _dead_pid() -> int:
 # ------------------------------------------------------------------------------------------------
 # Sweeps: resume after kill -9, Dask
 
-SWEEP = {"parameters": {"simulation.speed_kmh": [60.0, 90.0, 600.0], "contact.friction_coefficient": [0.2, 0.4]}}
+SWEEP = {"timeseries": True,
+         "parameters": {"simulation.speed_kmh": [60.0, 90.0, 600.0], "contact.friction_coefficient": [0.2, 0.4]}}
 
 
 def _write_scene(folder: Path, sweep, base=None) -> Path:
@@ -293,6 +294,17 @@ def test_in_process_sweep_rows(reference):
     ok = [r for r in rows if r["status"] == "ok"]
     assert len({r["max_Y_over_Q"] for r in ok}) == 4  # friction and speed change the result
     assert summary["failed"] == 2
+    # time series on request: the documented columns (taichi_wr.sim.outputs), whose maxima are the row's
+    import pyarrow.parquet as pq  # noqa: PLC0415
+
+    files = sorted(Path(summary["out"], "timeseries").glob("case-*.parquet"))
+    assert len(files) == 4
+    for r in ok:
+        f = Path(summary["out"], "timeseries", f"case-{r['case_index']:06d}-{r['case_id']}.parquet")
+        ts = pq.read_table(f).to_pydict()
+        y_q = max(max(ts[f"ws{a}_{s}_Y_over_Q"]) for a in range(1, 5) for s in ("left", "right"))
+        assert y_q == r["max_Y_over_Q"]
+        assert len(ts["time_s"]) == round(r["sim_time_s"] / 1e-4) // 10
 
 
 def test_killed_sweep_restarted_equals_uninterrupted(reference, tmp_path):
@@ -325,6 +337,7 @@ def test_killed_sweep_restarted_equals_uninterrupted(reference, tmp_path):
 
     assert _same_table(pq.read_table(out / "results.parquet"), ref["table"])
     assert not (out / ".sweep.lock").exists()
+    assert (out / "heatmap_max_Y_over_Q.png").stat().st_size > 0  # the CLI's heat map over the two swept keys
     # a third run finds everything done and changes nothing
     again = run_sweep(scene, out, progress=False)
     assert again["ran"] == 0 and _same_table(again["table"], ref["table"])
@@ -370,7 +383,8 @@ def test_dask_cluster_of_two_workers_equals_in_process_and_listens_on_localhost(
         addrs = _listening(pids)
     assert addrs, "the cluster listens somewhere"
     assert all(a.ip == "127.0.0.1" for a in addrs), addrs
-    assert summary["processes"] >= 1 and summary["chunks_run"] == 3
+    assert summary["chunks_run"] == 3 and summary["worker_pids"] and os.getpid() not in summary["worker_pids"]
+    assert summary["compiled_kernels_per_process"] == 1  # each worker: one kernel_simulate for all its chunks
     assert _same_table(summary["table"], ref["table"])
 
 
