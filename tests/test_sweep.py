@@ -307,6 +307,27 @@ def test_in_process_sweep_rows(reference):
         assert len(ts["time_s"]) == round(r["sim_time_s"] / 1e-4) // 10
 
 
+def test_a_sweep_case_equals_taichi_wr_run_of_its_scene(reference):
+    """Case 1 (60 km/h, mu 0.4) of the in-process sweep == run_dynamics of the scene with those two
+    values (the `taichi-wr run` path, multi-point only): the same peaks, bit for bit."""
+    from taichi_wr.dynamics import run_dynamics  # noqa: PLC0415
+    from taichi_wr.sweep.cases import case_scene  # noqa: PLC0415
+
+    scene_path, summary = reference
+    row = summary["table"].to_pylist()[1]
+    params = {"simulation.speed_kmh": row["simulation.speed_kmh"],
+              "contact.friction_coefficient": row["contact.friction_coefficient"],
+              "simulation.compare_single_point": False}
+    one = case_scene({**BASE, "sweep": SWEEP}, params, str(scene_path), "t")
+    run = run_dynamics(one, progress=False, write=False)
+    wheels = run["wheels"]
+    assert row["max_normal_force_N"] == max(w["max_normal_force_N"] for w in wheels.values())
+    assert row["max_Y_over_Q"] == max(w["max_Y_over_Q"] for w in wheels.values())
+    assert row["max_dQ_over_Q"] == max(w["max_dQ_over_Q"] for w in wheels.values())
+    assert row["max_SumY_N"] == max(a["max_abs_SumY_N"] for a in run["axles"].values())
+    assert row["sim_time_s"] == run["sim_time_s"]
+
+
 def test_killed_sweep_restarted_equals_uninterrupted(reference, tmp_path):
     """kill -9 of the driver after its first chunk file, then the same command again (other chunk
     sizes): the dataset equals the uninterrupted run's exactly (no case lost, none twice)."""

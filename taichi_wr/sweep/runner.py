@@ -352,7 +352,10 @@ def run_sweep(scene_path, out_dir, *, overrides=(), workers: int | None = None, 
         ptypes = _param_types(cases)
         schema = _schema(kind, ptypes)
         by_id = {c.case_id: c for c in cases}
-        want_series = bool(base.sweep.timeseries) and kind == "dynamics"
+        from taichi_wr.scene import scene_from_dict  # noqa: PLC0415
+
+        sweep_cfg = scene_from_dict(data, where=str(scene_path), path=path).sweep  # case scenes drop [sweep]
+        want_series = bool(sweep_cfg.timeseries) and kind == "dynamics"
         # Cases whose scene does not parse are recorded at once (one chunk of their own).
         broken = [c for c in pending if c.error]
         runnable = [c for c in pending if not c.error]
