@@ -13,8 +13,8 @@ per world), so small W run long and large W short; the compile (or offline-cache
 initial state are timed apart and left out of the rate. Goal (issue 10): >= 20 vehicle-seconds
 per wall second at the best W on the rigid track.
 
-``--track flexible`` needs the flexible Zhai track in the scene (``[simulation] track =
-"flexible"``, issue 8); on a branch without it the rows say so and are skipped.
+``--track flexible``: the same on the flexible Zhai track (``[simulation] track = "flexible"``,
+docs/track.md; the scene's ``[flexible_track]`` defaults), stepped in the same launch.
 
 Static: solve_static of B poses (y in +-10 mm, yaw 0..20 mrad) on the LMA / 60E1 model, one launch.
 Every number comes from this one run on this machine.
@@ -52,9 +52,10 @@ def fleet_rate(scene, worlds: int, budget: float) -> dict:
     model, _ = build_model(scene)
     options = SimulationOptions(dt=sim_cfg.dt_s, steps_per_launch=min(2000, max(10, int(round(t_steps / sim_cfg.dt_s / 10)) * 10)),
                                 log_every=sim_cfg.log_every, normal_law=scene.contact.normal_law)
+    track = scene.flexible_track if sim_cfg.track == "flexible" else None
     t0 = time.perf_counter()
     sim = Simulation(model, vehicle_from_scene(scene), Route(scene.route), speeds=speeds, distance=distance,
-                     start=None, contact=contact_parameters(scene), options=options, n_worlds=worlds)
+                     start=None, contact=contact_parameters(scene), options=options, n_worlds=worlds, track=track)
     setup = time.perf_counter() - t0
     res = sim.run()
     vehicle_seconds = float(res.world[:, 0].sum())

@@ -146,11 +146,21 @@ def _simulate(scenes, preps):
             unique.append(p["model"])
     model = stack_models(unique)
     W = len(preps)
+    scene = scenes[0]
+    if scene.irregularities.per_world:
+        raise ConfigError("[irregularities] per_world = true: in a sweep a world's seed would depend on its place in "
+                          "the chunk; sweep irregularities.seed instead")
+    from taichi_wr.dynamics import build_scene_irregularity  # noqa: PLC0415
+
+    # One shared table (batch-level settings), long enough for the longest vehicle of the chunk.
+    longest = max((p["vehicle"] for p in preps), key=lambda v: v.lc + v.lw)
+    irregularity = build_scene_irregularity(scene, longest, 1)
+    track = scene.flexible_track if first.track == "flexible" else None
     sim = Simulation(model, [p["vehicle"] for p in preps], [p["route"] for p in preps],
                      speeds=np.array([p["speed"] for p in preps]), distance=first.distance_m,
                      start=first.start_m if first.start_m > 0 else None,
                      contact=[p["contact"] for p in preps], options=options, n_worlds=W,
-                     profile_sets=np.array(sets) if len(unique) > 1 else None)
+                     profile_sets=np.array(sets) if len(unique) > 1 else None, irregularity=irregularity, track=track)
     return sim, sim.run(), [p["model"] for p in preps]
 
 
