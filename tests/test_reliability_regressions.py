@@ -381,8 +381,10 @@ def test_scene_files_are_data_no_eval_exec_pickle():
 
 
 def test_no_socket_listens_beyond_localhost():
-    """The package opens no listening socket of its own (the rerun viewer is spawned with connect=False)."""
-    pat = re.compile(r"\bsocket\.|\.bind\(|\.listen\(|serve_forever|0\.0\.0\.0|serve_grpc|serve_web")
+    """The package opens no listening socket of its own (the rerun viewer is spawned with connect=False);
+    the sweep's local Dask cluster listens on 127.0.0.1 only (checked on the running cluster in
+    tests/test_sweep.py). socket.gethostname() (the sweep's lock file) opens nothing."""
+    pat = re.compile(r"\bsocket\.(?!gethostname\(\))|\.bind\(|\.listen\(|serve_forever|0\.0\.0\.0|serve_grpc|serve_web")
     hits = [f"{p.relative_to(ROOT)}:{i}" for p in (ROOT / "taichi_wr").rglob("*.py")
             for i, ln in enumerate(p.read_text().splitlines(), 1) if pat.search(ln.split("#")[0])]
     assert not hits, hits

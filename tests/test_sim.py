@@ -546,7 +546,7 @@ def test_derailment_stops_the_world_cleanly(kick):
     """A leading wheelset thrown upward (z' = 1.5 m/s) or sideways into its left flange (y' = 2 m/s
     at 100 km/h) lifts a wheel above the 5 mm limit (SimulationOptions.lift_limit): that world
     stops with status DERAILED and an event (time, distance, wheelset 1, the lifted wheel's side:
-    the right one when the left flange strikes, the axle rolling up about it); the log rows
+    the right one when the left flange strikes, the axle first rolling up about it); the log rows
     before the stop are intact (finite, 1 ms apart), none after it; a second world in the same
     launch (no kick) runs on to its end unaffected (it equals a run of its own: bitwise)."""
     model, vehicle, route = sc.lma(), VehicleParameters(), sc.tangent_route()
@@ -581,7 +581,11 @@ def test_derailment_stops_the_world_cleanly(kick):
         assert np.all(np.diff(lift) > 0)  # rising until it stopped
     else:
         assert log[:rows, L.wheelset_column(0, D.WY)].max() > 0.008  # it struck its left flange
-        assert log[rows - 1, L.wheelset_column(0, D.WROLL)] > 0.0  # left end up: the right wheel lifts
+        # The strike rolls the axle up about the left flange (left end up), then the wheelset is
+        # thrown upward (z rises by ~4.5 mm in 10 ms) and the right wheel passes the 5 mm limit
+        # first; the roll at the stop is near zero, of either sign (-0.25 mrad with the overlap
+        # curvature, +0.02 mrad with the point curvature), so the strike's roll is what is pinned.
+        assert log[:rows, L.wheelset_column(0, D.WROLL)].max() > 2e-4
     assert np.all(np.isfinite(res.log[1]))
     ok = Simulation(model, vehicle, route, speeds=V100, n_worlds=1, **kw)
     ok.reset(q[1:], qd[1:])

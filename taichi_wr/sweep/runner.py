@@ -227,7 +227,7 @@ class _TaichiOnWorker:
 def local_cluster(n_workers: int):
     """A local Dask cluster of ``n_workers`` processes (1 thread each) listening on 127.0.0.1 only.
 
-    The dashboard is off; the scheduler's remaining HTTP server is moved from 0.0.0.0:8787 to a
+    The dashboard is off; the scheduler's remaining HTTP server is moved from port 8787 on every interface to a
     random localhost port (apifacts.md: the default binds every interface)."""
     try:
         from distributed import LocalCluster  # noqa: PLC0415
