@@ -48,6 +48,12 @@ FR = "taichi_wr/forces/reference.py"
 FK = "taichi_wr/forces/_kernels.py"
 RT = "taichi_wr/track/route.py"
 IN = "taichi_wr/sim/integrators.py"
+SK = "taichi_wr/sim/_kernels.py"
+ST = "taichi_wr/sim/_step.py"
+TR = "taichi_wr/track/reference.py"
+TK = "taichi_wr/track/_flexible_kernels.py"
+IR = "taichi_wr/track/irregularities.py"
+AS = "taichi_wr/assess.py"
 
 #: Test files added by issue 15 (left out by --without-new).
 NEW_TESTS = (
@@ -67,6 +73,16 @@ T_MECH = ["tests/test_kalker_transcription.py", "tests/test_mechanics_contact.py
 T_CON = ["tests/test_conicity_branches.py", "tests/test_conicity.py"]
 T_READ = ["tests/test_readers_values.py", "tests/test_profiles.py"]
 T_FORCES = ["tests/test_forces_kinematics.py", "tests/test_forces.py"]
+T_VEH = ["tests/test_vehicle.py"]
+T_TRACK = ["tests/test_track_flexible.py"]
+T_ZHAI = ["tests/test_integrators.py"]
+# The fused loop: the step-rule tests first (cheap), then the time-loop tests that see a wrong
+# right-hand side, distance or derailment rule (test_sim.py, selected: each mutant recompiles
+# kernel_simulate, and the CLI scene runs would add minutes without seeing more).
+T_STEP = ["tests/test_sim_step_rule.py", "tests/test_sim.py"]
+K_STEP = ["-k", "step_rule or accelerations_match or derailment or klingel or pure_rolling or balance"]
+T_IRR = ["tests/test_irregularities.py"]
+T_ASSESS = ["tests/test_assess.py"]
 
 
 @dataclass
@@ -217,6 +233,125 @@ MUTANTS = [
       (IN, "v_new = v + ((1.0 + phi) * dt) * a - (phi * dt) * a_prev", "v_new = v + ((1.0 + phi) * dt) * a")),
     m("zhai_first_step", "Zhai: the first step keeps psi = phi = 1/2", ["tests/test_integrators.py"],
       (IN, "        psi = phi = 0.0\n", "        pass\n")),
+    # --- Zhai in both backends (a shared bug: the bitwise Taichi-vs-NumPy tests cannot see it) -----
+    m("zhai_shared_x_half", "Zhai x update (1/2 + psi) -> (1 + psi) in zhai_step and zhai_update", T_ZHAI,
+      (IN, "x_new = x + v * dt + ((0.5 + psi) * dt2) * a - (psi * dt2) * a_prev",
+       "x_new = x + v * dt + ((1.0 + psi) * dt2) * a - (psi * dt2) * a_prev"),
+      (SK, "x_new = x + v * dt + ((0.5 + psi) * dt2) * a - (psi * dt2) * a_prev",
+       "x_new = x + v * dt + ((1.0 + psi) * dt2) * a - (psi * dt2) * a_prev")),
+    m("zhai_shared_phi_sign", "Zhai v update + phi A_{n-1} in zhai_step and zhai_update", T_ZHAI,
+      (IN, "v_new = v + ((1.0 + phi) * dt) * a - (phi * dt) * a_prev", "v_new = v + ((1.0 + phi) * dt) * a + (phi * dt) * a_prev"),
+      (SK, "v_new = v + ((1.0 + phi) * dt) * a - (phi * dt) * a_prev", "v_new = v + ((1.0 + phi) * dt) * a + (phi * dt) * a_prev")),
+    # --- the fused time loop (sim/_step.py) ------------------------------------------------------
+    m("step_first_psi", "fused loop: first step keeps psi = phi = 1/2 (A_{n-1} = A_n there)", T_STEP,
+      (ST, "        if first:\n            psi = 0.0\n            phi = 0.0\n", "        if False:\n            psi = 0.0\n            phi = 0.0\n"),
+      extra=K_STEP),
+    m("step_first_rule", "fused loop: first step with psi = phi = 1/2 and A_{n-1} = 0 (the reset value)", T_STEP,
+      (ST, "        if first:\n            psi = 0.0\n            phi = 0.0\n", "        if False:\n            psi = 0.0\n            phi = 0.0\n"),
+      (ST, "            a_prev = a_now\n            if not first:", "            a_prev = state.qdd_prev[w, i]\n            if not first:"),
+      extra=K_STEP),
+    m("step_a_prev_kept", "fused loop: A_{n-1} not updated after a step", T_STEP,
+      (ST, "            state.qdd_prev[w, i] = a_now\n", "            state.qdd_prev[w, i] = a_prev\n"), extra=K_STEP),
+    m("step_distance", "fused loop: distance advanced by V dt / 2", T_STEP,
+      (ST, "state.world[w, WORLD_DISTANCE] += state.world[w, WORLD_SPEED] * ctl.dt",
+       "state.world[w, WORLD_DISTANCE] += 0.5 * state.world[w, WORLD_SPEED] * ctl.dt"), extra=K_STEP),
+    m("step_spin", "fused loop: wheelset spin V / (1.001 r)", T_STEP,
+      (ST, "spin = speed / state.world[w, WORLD_SPIN_RADIUS]", "spin = speed / (1.001 * state.world[w, WORLD_SPIN_RADIUS])"),
+      extra=K_STEP),
+    m("step_frame_roll_rate", "fused loop: frame roll rate d phi / ds instead of V d phi / ds", T_STEP,
+      (ST, "            speed * work.body_track[w, body, 2],\n", "            work.body_track[w, body, 2],\n"), extra=K_STEP),
+    m("step_lift_check", "fused loop: derailment check without the wheel-lift limit", T_STEP,
+      (ST, "(dmin >= 0.5 * BIG or dmin > lift_limit)", "(dmin >= 0.5 * BIG)"), extra=K_STEP),
+    m("step_non_finite", "fused loop: no blow-up / NaN check", T_STEP,
+      (ST, "if not (ti.abs(x) < 1e3 and ti.abs(v) < 1e4):", "if False:"), extra=K_STEP),
+    # --- vehicle (more) ----------------------------------------------------------------------------
+    m("vehicle_chord_offset", "vehicle: frame offset e = d^2 (2 kA + kB) / 3", T_VEH,
+      (VR, "e = d * d * (2.0 * ka + kb) / 6.0", "e = d * d * (2.0 * ka + kb) / 3.0"),
+      (VK, "e = d * d * (2.0 * ka + kb) / 6.0", "e = d * d * (2.0 * ka + kb) / 3.0")),
+    m("vehicle_cant_gravity", "vehicle: gravity component on the canted y axis sign", T_VEH,
+      (VR, "ay = f[:, 1] / mass - g * s - v2", "ay = f[:, 1] / mass + g * s - v2"),
+      (VK, "f[1] / mass - g * s - v2 * kappa * c", "f[1] / mass + g * s - v2 * kappa * c")),
+    m("vehicle_displaced_arm", "vehicle: moment arms of the undisplaced attachment points", T_VEH,
+      (VR, "load[:, body_a, 3:6] -= _cross(r_a + _cross(pose_a[1], r_a), force)", "load[:, body_a, 3:6] -= _cross(r_a, force)"),
+      (VR, "load[:, body_b, 3:6] += _cross(r_b + _cross(pose_b[1], r_b), fb)", "load[:, body_b, 3:6] += _cross(r_b, fb)"),
+      (VK, "-_cross_ti(r_a + _cross_ti(sa.th, r_a), force))", "-_cross_ti(r_a, force))"),
+      (VK, "_cross_ti(r_b + _cross_ti(sb.th, r_b), fb))", "_cross_ti(r_b, fb))")),
+    m("vehicle_gyro_yaw_sign", "vehicle: wheelset gyroscopic yaw term sign", T_VEH,
+      (VR, "yaw = (mom[:, 2] - spin_h * (roll_dot + v * dphi))", "yaw = (mom[:, 2] + spin_h * (roll_dot + v * dphi))"),
+      (VK, "(mz - spin_h * (roll_dot + vel * dphi))", "(mz + spin_h * (roll_dot + vel * dphi))")),
+    m("vehicle_static_load", "vehicle: static wheel load without the wheelset's weight", T_VEH,
+      (VR, "q = 2.0 * vp[..., P.P_PRELOAD_P] + vp[..., P.P_MW] * vp[..., P.P_G]", "q = 2.0 * vp[..., P.P_PRELOAD_P]")),
+    m("vehicle_yaw_damper_knee", "vehicle: yaw damper blow-off velocity f_blow / c2", T_VEH,
+      (VR, "vb = f_blow / c1", "vb = f_blow / c2"), (VK, "vb = f_blow / c1", "vb = f_blow / c2")),
+    # --- flexible track (reference and Taichi twin together) -------------------------------------
+    m("track_torsion_power", "track: torsion modes omega ~ k^2 (as bending)", T_TRACK,
+      (TR, "(F.FAMILY_TORSION, F.T_NORM_T, F.T_C_T, 1,", "(F.FAMILY_TORSION, F.T_NORM_T, F.T_C_T, 2,"),
+      (TK, "om = tp[v, F.T_C_T] * wave * ti.cast(k - nv - nl + 1, ti.f64)",
+       "om = tp[v, F.T_C_T] * (wave * ti.cast(k - nv - nl + 1, ti.f64)) ** 2")),
+    m("track_modal_damping", "track: modal damping zeta omega (not 2 zeta omega)", T_TRACK,
+      (TR, "- (2.0 * col(F.T_ZETA) * omega) * qd", "- (col(F.T_ZETA) * omega) * qd"),
+      (TK, "zeta2 = 2.0 * tp[v, F.T_ZETA]", "zeta2 = tp[v, F.T_ZETA]")),
+    m("track_pad_torsion_arm", "track: pad lateral force's moment on the rail torsion, sign", T_TRACK,
+      (TR, "pads[..., 2] + e[:, :, None] * pads[..., 0]", "pads[..., 2] - e[:, :, None] * pads[..., 0]"),
+      (TK, "vec3(fy[r], fz[r], mx[r] + e * fy[r])", "vec3(fy[r], fz[r], mx[r] - e * fy[r])")),
+    m("track_sleeper_lateral", "track: sleeper lateral ballast stiffness counted once (not per seat)", T_TRACK,
+      (TR, "- 2.0 * (col(F.T_KBL) * ys + col(F.T_CBL) * vys)", "- 1.0 * (col(F.T_KBL) * ys + col(F.T_CBL) * vys)"),
+      (TK, "fy_s -= 2.0 * (tp[v, F.T_KBL]", "fy_s -= 1.0 * (tp[v, F.T_KBL]")),
+    m("track_sleeper_position", "track: sleeper slots at (i + 1) l_s + d (support shift sign)", T_TRACK,
+      (TR, "return rows[:, F.T_SPACING, None] * i - shift[:, None]", "return rows[:, F.T_SPACING, None] * i + shift[:, None]"),
+      (TK, "    xi = tp[v, F.T_SPACING] * ti.cast(i + 1, ti.f64) - shift\n    a = tp[v, F.T_WAVE] * xi",
+       "    xi = tp[v, F.T_SPACING] * ti.cast(i + 1, ti.f64) + shift\n    a = tp[v, F.T_WAVE] * xi"),
+      (TK, "        xi = tp[v, F.T_SPACING] * ti.cast(i + 1, ti.f64) - shift\n        ang = wave * xi",
+       "        xi = tp[v, F.T_SPACING] * ti.cast(i + 1, ti.f64) + shift\n        ang = wave * xi")),
+    m("track_ballast_shear_sign", "track: ballast shear between neighbours with the wrong sign", T_TRACK,
+      (TR, "shear[:, :-1] += link\n    shear[:, 1:] -= link", "shear[:, :-1] -= link\n    shear[:, 1:] += link"),
+      (TK, "fbal -= kw * (x[w, bo] - x[w, bo - 2])", "fbal += kw * (x[w, bo] - x[w, bo - 2])"),
+      (TK, "fbal += kw * (x[w, bo + 2] - x[w, bo])", "fbal -= kw * (x[w, bo + 2] - x[w, bo])")),
+    m("track_seat_moment_sign", "track: rail-seat loads' moment on the sleeper, sign", T_TRACK,
+      (TR, "mx_s = (-(sigma * b * pads[..., 1]) - pads[..., 2]", "mx_s = ((sigma * b * pads[..., 1]) - pads[..., 2]"),
+      (TK, "mx_s += -(sigma * b * fz[r]) - mx[r]", "mx_s += (sigma * b * fz[r]) - mx[r]")),
+    # --- forces at a pose (more; both backends) --------------------------------------------------
+    m("forces_curve_speed", "forces: wheelset centre speed V (1 + kappa y) on a curve", T_FORCES + T_STEP,
+      (FR, "np.stack([speed * (1.0 - kappa * y),", "np.stack([speed * (1.0 + kappa * y),"),
+      (FK, "vec3(speed * (1.0 - kappa * y),", "vec3(speed * (1.0 + kappa * y),"),
+      extra=["-k", "not scene_runs and not fused and not batch and not two_runs and not dt_halving"]),
+    m("forces_curve_yaw_rate", "forces: the frame's yaw rate V kappa left out of omega", T_FORCES + T_STEP,
+      (FR, "omega[:, 2] += speed * kappa + motion[:, MOT_YAW_RATE]", "omega[:, 2] += motion[:, MOT_YAW_RATE]"),
+      (FK, "omega[2] += speed * kappa + motion[MOT_YAW_RATE]", "omega[2] += motion[MOT_YAW_RATE]"),
+      extra=["-k", "not scene_runs and not fused and not batch and not two_runs and not dt_halving"]),
+    m("forces_spin_moment", "forces: the contacts' spin moments left out of the wheel moment", T_FORCES,
+      (FR, 'moment = np.cross(arm, mech["force_track"]) + mech["moment_track"]', 'moment = np.cross(arm, mech["force_track"])'),
+      (FK, "wheel_m += arm.cross(res.force_track) + res.moment_track", "wheel_m += arm.cross(res.force_track)")),
+    m("forces_frame_roll_rail", "forces: rails' velocity from the frame roll rate, y sign", T_FORCES,
+      (FR, "- w_f * rows[:, C_Z],\n", "+ w_f * rows[:, C_Z],\n"),
+      (FK, "- w_f * zcp,", "+ w_f * zcp,")),
+    # --- irregularities ----------------------------------------------------------------------------
+    m("irr_amplitude", "irregularities: cosine amplitude sqrt(S dOmega) (not sqrt(2 S dOmega))", T_IRR,
+      (IR, "np.sqrt(2.0 * psd(config.source, name, omega[in_band]) * d_omega)", "np.sqrt(psd(config.source, name, omega[in_band]) * d_omega)")),
+    m("irr_german_cross_level", "irregularities: German cross level A_v / b (not / b^2)", T_IRR,
+      (IR, 'return p["A_v"] / GERMAN_B**2 * base * high_pass', 'return p["A_v"] / GERMAN_B * base * high_pass')),
+    m("irr_fra_cross_level", "irregularities: FRA cross level and gauge with 2 k (not 4 k)", T_IRR,
+      (IR, 'return 4.0 * FRA_K * p["A_v"] * _CM2', 'return 2.0 * FRA_K * p["A_v"] * _CM2')),
+    m("irr_gauge_split", "irregularities: gauge split g (not g / 2) to each rail, and back", T_IRR,
+      (IR, "np.stack([a + 0.5 * g, v + 0.5 * c, a - 0.5 * g, v - 0.5 * c], axis=-1)", "np.stack([a + g, v + 0.5 * c, a - g, v - 0.5 * c], axis=-1)"),
+      (IR, "zl - zr, yl - yr], axis=-1)", "zl - zr, 0.5 * (yl - yr)], axis=-1)")),
+    m("irr_fade_derivative", "irregularities: fade-in ramp derivative without the 1/2", T_IRR,
+      (IR, "dramp = np.where(u < 1.0, 0.5 * math.pi / config.fade_in_m", "dramp = np.where(u < 1.0, math.pi / config.fade_in_m")),
+    m("irr_interpolation", "irregularities: table interpolation weights swapped", T_IRR,
+      (IR, "return data[w, i] * (1.0 - f) + data[w, i + 1] * f, s", "return data[w, i] * f + data[w, i + 1] * (1.0 - f), s")),
+    # --- assessment (EN 14363 style) -------------------------------------------------------------
+    m("assess_prudhomme", "assess: Prud'homme limit 10 + Q0 / 3 kN (axle and wheel load confused)", T_ASSESS,
+      (AS, "return alpha * (10e3 + 2.0 * q0_n / 3.0)", "return alpha * (10e3 + q0_n / 3.0)")),
+    m("assess_stability_half", "assess: instability limit (SumY)_lim (not / 2)", T_ASSESS,
+      (AS, "return 0.5 * prudhomme_limit_n(q0_n, alpha)", "return prudhomme_limit_n(q0_n, alpha)")),
+    m("assess_window", "assess: Y/Q and SumY sliding window 1 m (not 2 m)", T_ASSESS,
+      (AS, "SLIDING_WINDOW_M = 2.0", "SLIDING_WINDOW_M = 1.0")),
+    m("assess_unloading_sign", "assess: wheel unloading (Q - Q0) / Q0", T_ASSESS,
+      (AS, "dq = (q0 - q[side]) / q0", "dq = (q[side] - q0) / q0")),
+    m("assess_filter_order", "assess: force low-pass of order 2 (not 4)", T_ASSESS,
+      (AS, "FILTER_ORDER = 4", "FILTER_ORDER = 2")),
+    m("assess_percentiles", "assess: percentiles 0.5 / 99.5 (not 0.15 / 99.85)", T_ASSESS,
+      (AS, "PERCENTILES = (0.15, 99.85)", "PERCENTILES = (0.5, 99.5)")),
 ]
 
 
