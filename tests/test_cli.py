@@ -71,6 +71,8 @@ def test_conicity_command(tmp_path, capsys):
     rows = _rows(tmp_path / "c.csv")
     assert list(rows[0]) == ["amplitude_mm", "tan_gamma_e", "wavelength_m"]
     assert len(rows) == 7
+    # Smoke test, plausibility range only (not a value check): worn/new wheels give 0.05-0.6 at 1-4
+    # mm; values are compared with the library call in tests/test_cli_values.py.
     assert all(0.05 < float(r["tan_gamma_e"]) < 0.6 for r in rows)
     dr = _rows(tmp_path / "dr.csv")
     assert list(dr[0]) == ["y_mm", "delta_r_mm", "roll_rad"] and len(dr) == 201
@@ -93,6 +95,9 @@ def test_every_scene_runs(scene, tmp_path, capsys):
     assert summary["name"] == scene.stem
     if summary["job"] == "geometry":
         assert summary["status"] == {"ok": summary["poses"]}, summary["status"]
+        # Smoke test bounds (plausibility, judged): Delta-r below 30 mm, wheel loads 40-90 kN for a
+        # ~70 kN wheel in these short runs, conicity in (0, 1); values are checked elsewhere
+        # (test_cli_values.py, test_sim.py).
         assert all(row["max_abs_delta_r_mm"] < 30 for row in summary["by_yaw"])
     elif summary["job"] == "dynamics":
         assert summary["derailed"] is False and summary["steps"] > 0

@@ -41,6 +41,10 @@ def test_cone_gives_lambda_and_klingel_wavelength(n, lam):
     y = np.linspace(-8 * MM, 8 * MM, n)
     amps = np.arange(1.0, 8.0001, 0.1) * MM  # many turning points exactly on sample points
     res = equivalent_conicity(y, 2 * lam * y, amps, e_m=e, r0_m=r0)
+    # Closed form (verification): for a cone the orbit integral is the exact arcsine form, tan
+    # gamma_e = lambda and L = 2 pi sqrt(r0 e / lambda) (Klingel); measured within 3e-15, 1e-9
+    # leaves room for the quadrature's round-off on fine samplings. The amplitudes are sample
+    # points: 1e-12.
     assert np.all(res.status == STATUS_OK)
     np.testing.assert_allclose(res.tan_gamma_e, lam, rtol=1e-9)
     np.testing.assert_allclose(res.wavelength_m, 2 * math.pi * math.sqrt(r0 * e / lam), rtol=1e-9)
@@ -51,6 +55,8 @@ def test_cone_gives_lambda_and_klingel_wavelength(n, lam):
 def test_klingel_example_value():
     y = np.linspace(-0.01, 0.01, 201)
     res = equivalent_conicity(y, 0.1 * y, [3 * MM], e_m=0.7465, r0_m=0.43)
+    # Reference's precision: the Klingel example prints 15.92 m (2 decimals, half a unit 0.005 m;
+    # measured 15.92003).
     assert res.wavelength_m[0] == pytest.approx(15.92, abs=0.005)
     assert res.tan_gamma_e[0] == pytest.approx(0.05, rel=1e-12)
 
@@ -58,6 +64,8 @@ def test_klingel_example_value():
 def test_offset_cone_is_centred_on_its_equilibrium():
     lam, y0 = 0.1, -1.3 * MM  # Δr(0) = -2 λ y0 != 0, like different wheel diameters
     y = np.linspace(-8 * MM, 8 * MM, 161)
+    # Closed form as for the centred cone (1e-9, measured ~1e-15); the centre is an input sample
+    # offset, round-off only.
     res = equivalent_conicity(y, 2 * lam * (y - y0), np.array([1.0, 3.0, 6.0]) * MM)
     np.testing.assert_allclose(res.tan_gamma_e, lam, rtol=1e-9)
     np.testing.assert_allclose(res.centre_m, y0, atol=1e-12)
@@ -69,6 +77,7 @@ def test_conicity_independent_of_e_and_r0_wavelength_scales():
     amps = np.array([1.0, 2.5, 5.0]) * MM
     a = equivalent_conicity(y, d, amps, e_m=0.75, r0_m=0.46)
     b = equivalent_conicity(y, d, amps, e_m=0.71758, r0_m=0.5)
+    # Scaling laws (exact: tan gamma_e does not depend on e, r0; L ~ sqrt(e r0)): round-off only.
     np.testing.assert_allclose(a.tan_gamma_e, b.tan_gamma_e, rtol=1e-13)
     np.testing.assert_allclose(b.wavelength_m / a.wavelength_m, math.sqrt(0.71758 * 0.5 / (0.75 * 0.46)), rtol=1e-13)
     np.testing.assert_allclose(a.tan_gamma_e, (2 * np.pi / a.wavelength_m) ** 2 * 0.75 * 0.46, rtol=1e-12)
@@ -97,6 +106,9 @@ def test_quadrature_matches_ode_shooting(en_dir, case):
     res = equivalent_conicity(ref.y_m, ref.delta_r_m, np.array([2.0, 3.3, 5.0]) * MM)
     for lam, y1, y2 in zip(res.wavelength_m, res.y_left_m, res.y_right_m, strict=True):
         lam_ode, y2_ode = _shoot(ref.y_m, ref.delta_r_m, y1, res.e_m, res.r0_m)
+        # Reference's precision: the ODE helper (DOP853, rtol 1e-11, across the kinks of the
+        # interpolated Delta-r); measured within 5.3e-10 relative and 5e-12 m, so 1e-6 and 1e-9 m
+        # are loose but far below the 1e-3 a wrong branch gives.
         assert lam_ode == pytest.approx(lam, rel=1e-6)
         assert y2_ode == pytest.approx(y2, abs=1e-9)
 
@@ -121,6 +133,9 @@ def test_reference_files_read(en_dir):
 
 # Max |tan γe - reference| found over ŷ = 1.0 .. min(7.5, range) mm: the reference is given to
 # 3 decimals, so 0.0005 is rounding; E5's Δr file is not E1 + 1 (tests/data/README.md) and deviates more.
+# Regression pins (measured maxima, not reference values): MAX_DEV freezes today's deviations just
+# above the measured ones, so that a change of the quadrature shows; the validation against EN 15302
+# is the Annex F tolerance checked first in the test.
 MAX_DEV = {"E1": 0.0006, "E2": 0.0006, "E3": 0.0008, "E4": 0.0006, "E5": 0.0065,
            "E6": 0.0006, "E7": 0.0008, "E8": 0.0006, "E9": 0.0007}  # fmt: skip
 
@@ -208,6 +223,7 @@ def test_csv_and_plot(tmp_path, en_dir):
         rows = list(csv.DictReader(fh))
     assert list(rows[0]) == ["amplitude_mm", "tan_gamma_e", "wavelength_m"]
     assert len(rows) == 11 and float(rows[0]["amplitude_mm"]) == 1.0
+    # The CSV's precision: tan_gamma_e is written with 9 significant digits (%.9g: 5e-9 relative).
     assert float(rows[4]["tan_gamma_e"]) == pytest.approx(res.tan_gamma_e[4], rel=1e-8)
     png = plot_conicity(tmp_path / "c.png", ref.y_m, ref.delta_r_m, res, title="EN 15302 E3")
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

@@ -119,6 +119,10 @@ def test_g_law_force_inverts_the_papers_penetration():
     slot = int(res.side[0, k, types.S_C1])
     radius = res.contact[0, k, slot, types.C_RADIUS]
     expected = (res.contact[0, k, slot, types.C_NORMAL_APPROACH] / (3.68e-8 * radius ** -0.115)) ** 1.5
+    # Closed form (eq 16-17 at the contact's own radius and approach): round-off only. Against the
+    # 70 kN target: the pose's approach was set with r = 0.43 m and the static contact angle, so the
+    # actual radius (a few mm off: N ~ r^0.17) and angle make a small difference; 2 % is judged, not
+    # a physics bound.
     assert res.contact[0, k, slot, types.C_NORMAL_FORCE] == pytest.approx(expected, rel=1e-12)
     assert expected == pytest.approx(target, rel=0.02)  # radius 0.43 +- a few mm, roll 0
 
@@ -129,6 +133,8 @@ def test_wheel_resultants_are_the_sum_of_the_contact_forces_and_moments():
     res = forces_at_pose(model, pose, motion, rails)
     f = res.field("force_x"), res.field("force_y"), res.field("force_z")
     for j, comp in enumerate(f):
+        # Sums of the same numbers (order may differ): round-off, with a 1e-6 N floor for wheels
+        # without contact.
         np.testing.assert_allclose(res.wheel[:, :, j], comp.sum(axis=2), rtol=1e-12, atol=1e-6)
     np.testing.assert_allclose(res.wheelset, res.wheel.sum(axis=1), rtol=1e-12, atol=1e-6)
     # Y and Q: the lateral and vertical force of each wheel; Q > 0 where a wheel touches.
@@ -234,6 +240,8 @@ def test_rail_roll_taichi_matches_numpy():
     a = solve_at_pose(model, y, st.dz - 1e-4, st.roll, yaw, rail_roll=roll)
     b = solve_at_pose(model, y, st.dz - 1e-4, st.roll, yaw, rail_roll=roll, backend="numpy")
     np.testing.assert_array_equal(a.n_contacts, b.n_contacts)
+    # Taichi vs NumPy, the same algorithm: round-off of lengths ~0.5 m (1e-12 m; 1e-11 for the
+    # derived contact fields).
     np.testing.assert_allclose(a.dmin, b.dmin, rtol=0, atol=1e-12)
     for name in a.contact:
         np.testing.assert_allclose(a.contact[name], b.contact[name], rtol=0, atol=1e-11, err_msg=name)
@@ -248,6 +256,8 @@ def test_rolled_path_is_continuous_with_the_unrolled_one():
     a = solve_at_pose(model, y, st.dz - 1e-4, st.roll, yaw, rail_dy=1e-4)
     b = solve_at_pose(model, y, st.dz - 1e-4, st.roll, yaw, rail_dy=1e-4, rail_roll=1e-13)
     np.testing.assert_array_equal(a.n_contacts, b.n_contacts)
+    # Continuity of the two branches at a roll of 1e-13 rad: they differ by ~1e-13 x 0.1 m plus
+    # round-off (1e-11).
     for name in ("y", "z", "rolling_radius", "contact_angle", "gap"):
         np.testing.assert_allclose(a.contact[name], b.contact[name], rtol=0, atol=1e-11, err_msg=name)
 

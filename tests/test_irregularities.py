@@ -116,6 +116,8 @@ def test_reproducible_by_seed_and_different_between_seeds():
     np.testing.assert_array_equal(a, b)
     for j in range(4):
         r = np.corrcoef(a[:, j], d[:, j])[0, 1]
+        # Judged: independent phase draws correlate by chance, more so for the few long waves in 200
+        # m; 0.5 separates 'independent' from 'the same draw' (r = 1).
         assert abs(r) < 0.5 and not np.allclose(a[:, j], d[:, j])
     # the four channels of one seed are drawn with their own phases: not the same shape
     assert abs(np.corrcoef(a[:, 0], a[:, 1])[0, 1]) < 0.5
@@ -127,6 +129,7 @@ def test_per_world_tables_use_seed_plus_w_and_shared_tables_one():
     assert irr.table.shape[0] == 3 and irr.seeds == (10, 11, 12)
     for w in range(3):
         _, ch, _ = generate_channels(c, 50.0, seed=10 + w)
+        # The same numbers through the left/right conversion and back: round-off of values ~1e-3 m.
         np.testing.assert_allclose(irr.channels(w), ch, atol=1e-15)
     shared = build_irregularity(IrregularityConfig(source="fra-6", seed=10, length_m=50.0), n_worlds=3)
     assert shared.table.shape[0] == 1 and shared.seeds == (10,)
@@ -144,6 +147,7 @@ def test_per_world_tables_use_seed_plus_w_and_shared_tables_one():
 def test_left_right_conversion_round_trip_and_signs():
     rng = np.random.default_rng(3)
     ch = rng.normal(size=(50, 4))
+    # Exact inverses (halves and sums of O(1) numbers): round-off only.
     np.testing.assert_allclose(rails_to_channels(channels_to_rails(ch)), ch, atol=1e-15)
     np.testing.assert_allclose(channels_to_rails(rails_to_channels(ch)), ch, atol=1e-15)
     # pure channels: [left dy, left dz, right dy, right dz]
@@ -156,6 +160,7 @@ def test_left_right_conversion_round_trip_and_signs():
 def test_sample_interpolates_linearly_and_holds_the_ends():
     irr = build_irregularity(IrregularityConfig(source="german-low", ds_m=0.05), length_m=30.0)
     t = irr.table[0]
+    # Linear interpolation at and between nodes: round-off of values ~1e-3 m.
     np.testing.assert_allclose(irr.sample(0.05 * 7), t[7], atol=1e-15)
     np.testing.assert_allclose(irr.sample(0.05 * 7.25), 0.75 * t[7] + 0.25 * t[8], atol=1e-15)
     np.testing.assert_allclose(irr.sample(-3.0), t[0])
@@ -253,6 +258,8 @@ def test_write_and_read_round_trip(tmp_path):
         p = tmp_path / f"{kind}.csv"
         write_irregularity_file(p, s, rails, kind=kind)
         s2, r2 = read_irregularity_file(p)
+        # The file's precision: distances and mm values are written with 6 decimals (half a unit:
+        # 5e-7 m, 5e-10 m).
         np.testing.assert_allclose(s2, s, atol=1e-6)
         np.testing.assert_allclose(r2, rails, atol=2e-9)
 

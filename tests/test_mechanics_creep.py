@@ -33,6 +33,10 @@ def test_she_sample_values_and_shape():
     grid = np.linspace(0.0, 5.0, 5001)
     f = cr.she_saturation(grid)
     assert np.all(np.diff(f) >= 0.0), "SHE is monotone"
+    # Verification (closed form): f = u - u^2/3 + u^3/27 <= 1 exactly; 1e-15 is f64 round-off at f ~
+    # 1. f(u)/u = 1 - u/3 + ... = 1 - 3e-9 at u = 1e-8, inside rtol 1e-7; at u = 3 the slope (1 -
+    # u/3)^2 vanishes, so the finite difference over h = 1e-6 is round-off, eps / h ~ 2e-10 (measured), and a kink (C0
+    # only) would give a slope of order 1 >> 1e-5.
     assert np.all(f <= 1.0 + 1e-15)
     np.testing.assert_allclose(cr.she_saturation(1e-8) / 1e-8, 1.0, rtol=1e-7, err_msg="initial slope 1")
     np.testing.assert_allclose(
@@ -52,6 +56,9 @@ def test_saturation_bound_and_direction():
     assert np.all(np.hypot(sat[:, 0], sat[:, 1]) <= mu * N * (1 + 1e-12)), "|F| <= mu N"
     cross = sat[:, 0] * lin[:, 1] - sat[:, 1] * lin[:, 0]
     np.testing.assert_allclose(
+        # Round-off: the 2-D cross product of two parallel vectors is a difference of products of
+        # size |lin|^2 (up to 1e12 here); 1e-9 of that is far above f64 rounding and far below any
+        # turned direction.
         cross, 0.0, atol=1e-9 * np.abs(lin[:, :2]).max() ** 2, err_msg="direction kept"
     )
     assert np.all(sat[:, 0] * lin[:, 0] >= 0.0) and np.all(sat[:, 1] * lin[:, 1] >= 0.0)
@@ -77,6 +84,8 @@ def test_pure_rolling_in_curve():
     """Left curve R = 400 m: r_L = r0(1 - b0/R), r_R = r0(1 + b0/R) gives xi_x = 0 on both wheels."""
     R = 400.0
     dr = cr.pure_rolling_radius_difference(R0, B0, R)
+    # Reference's precision: 2 b0 r0 / R = 1.60499e-3, printed with 4 significant digits (half a
+    # unit of the last digit is 3e-4 relative).
     np.testing.assert_allclose(dr, 1.605e-3, rtol=5e-4, err_msg="Delta r = 2 b0 r0 / R")
     r = np.array([R0 - dr / 2, R0 + dr / 2])  # left (inner) wheel smaller
     side = np.array([1.0, -1.0])
@@ -88,6 +97,8 @@ def test_pure_rolling_in_curve():
     np.testing.assert_allclose(xi[:, 0], 0.0, atol=_ROUND_OFF, err_msg="pure rolling: xi_x -> 0")
     # equal radii in the same curve: the inner (left) wheel slips backwards, xi_x = -b0/R < 0
     xi_eq = cr.creepages(_wheel_contact(side, np.full(2, R0)), np.zeros(2), v, w, np.full(2, V))
+    # Closed form, exact up to round-off (1e-12: the vector method's cross products of O(1) and O(V)
+    # terms).
     np.testing.assert_allclose(xi_eq[:, 0], [-B0 / R, B0 / R], rtol=1e-12, err_msg="xi_x = -/+ b0/R")
 
 
@@ -112,6 +123,8 @@ def test_sign_pins_tangent_track():
     # lateral velocity to the left: xi_y > 0, and the creep force on the wheel points right
     v, w = cr.wheelset_rigid_kinematics(np.array([V]), 0.1, 0.0, 0.0, 0.0, 0.0, 0.0, V / R0)
     xi = cr.creepages(_wheel_contact(1.0, np.array([R0])), np.zeros(1), v, w, np.array([V]))
+    # Closed forms, exact up to round-off; xi_y = -sin(psi) holds to 1e-9 (round-off of the rotated
+    # O(V) velocities relative to the O(psi) result).
     np.testing.assert_allclose(xi[0, 1], 0.1 / V, rtol=1e-12, err_msg="xi_y = y'/V")
     # positive yaw (nose to the left) while running straight: xi_y = -psi (r = r0)
     v, w = cr.wheelset_rigid_kinematics(np.array([V]), 0.0, 0.0, 2e-3, 0.0, 0.0, 0.0, V / R0)
@@ -125,6 +138,7 @@ def test_sign_pins_tangent_track():
         *cr.wheelset_rigid_kinematics(np.full(2, V), 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, V / R0),
         np.full(2, V),
     )
+    # Closed form, exact up to round-off.
     np.testing.assert_allclose(xi[:, 2], -np.sin(d) / R0, rtol=1e-12, err_msg="phi = -sin(delta)/r0")
 
 
@@ -164,6 +178,7 @@ def test_rail_motion_enters_relative_velocity():
     rail_w = np.array([[0.0, 0.0, 0.3]])
     xi = cr.creepages(contact, np.zeros(1), v, w, np.array([V]), rail_v, rail_w)
     np.testing.assert_allclose(
+        # Closed form, exact up to round-off.
         xi[0, 1:], [-0.05 / V, -0.3 / V], rtol=1e-12, err_msg="rail velocities subtract"
     )
 
@@ -189,6 +204,8 @@ def test_projections_roundtrip():
     force = rng.normal(0, 1e4, (n, 3))
     point = rng.normal(0, 0.5, (n, 3))
     moment = cr.moment_about_centre(point, force, np.zeros((n, 3)))
+    # Round-off: (r x F) . F is a sum of products of size |r| |F|^2 ~ 0.5 x 1e8 = 5e7; 1e-6 absolute
+    # is ~1e-14 of it.
     np.testing.assert_allclose(np.sum(moment * force, -1), 0.0, atol=1e-6, err_msg="r x F is normal to F")
 
 
@@ -260,6 +277,8 @@ def test_normal_approach_from_vertical_overlap():
     # bound: relative error <= h (k_wheel + k_rail) (measured 0.53 h (k_w + k_r))
     assert errors[0] <= 1e-4 * (1 / 0.013 + 1 / 0.02), errors
     for coarse, fine in zip(errors[:-1], errors[1:]):
+        # The method's order (physics): halving h halves a first-order error; 2 % allows the O(h^2)
+        # remainder (measured 1.987 and 1.993).
         np.testing.assert_allclose(coarse / fine, 2.0, rtol=0.02, err_msg="first order: relative error ~ h")
     # broadcasting, no-contact values kept, and errors naming the key
     out = cr.normal_approach_from_vertical_overlap(np.array([[-1e-4], [2e-4]]), np.array([0.0, 0.5]))
@@ -301,7 +320,10 @@ def test_flange_saturation_is_spin_dominated():
         limit = params.friction_coefficient * out["normal_force"]
         ratio[effective] = np.abs(linear[:, 1]) / limit
         np.testing.assert_allclose(
+            # Identity (the same formula recomposed): round-off only.
             out["force_contact"][:, 1], limit * cr.she_saturation(ratio[effective]), rtol=1e-12
         )
+    # Regression pin: docs/mechanics.md's printed ratios (3 significant digits: half a unit is 8e-4
+    # and 1.9e-3 relative), which were computed with this module; not an independent reference.
     np.testing.assert_allclose(ratio[True], 6.32, rtol=1e-3, err_msg="f23 phi / (mu N), r/cos(delta)")
     np.testing.assert_allclose(ratio[False], 2.67, rtol=2e-3, err_msg="f23 phi / (mu N), r")

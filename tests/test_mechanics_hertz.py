@@ -116,6 +116,8 @@ def test_timoshenko_rows_and_circle():
         ]
     )
     shape = hz.hertz_shape(rho)
+    # Reference's precision: Timoshenko's table prints 3 decimals (half a unit, 5e-4, plus margin
+    # for his own rounding; the _PRINTED convention of test_mechanics_kalker).
     np.testing.assert_allclose(shape["m"][:2], [2.731, 1.486], atol=6e-4, err_msg="Timoshenko m at 30/60 deg")
     np.testing.assert_allclose(shape["n"][:2], [0.493, 0.717], atol=6e-4, err_msg="Timoshenko n at 30/60 deg")
     np.testing.assert_allclose(
@@ -184,6 +186,8 @@ def test_orders_of_magnitude_table(kappa_wheel, kappa_rail, N, a_mm, b_mm, delta
         err_msg="physics_reference.md 1.4 row",
     )
     np.testing.assert_allclose(
+        # Reference's precision: the table prints the approach in mm with 3 decimals (half a unit
+        # plus margin).
         sol["normal_approach"] * 1e3, delta_mm, atol=6e-4, err_msg="approach (3 decimals)"
     )
 
@@ -196,6 +200,9 @@ def test_g_law_against_exact_hertz_on_tread():
     g_law = hz.empirical_normal_approach(N, 0.43, "conical")
     np.testing.assert_allclose(g_law, exact, rtol=_G_LAW_AGREEMENT, err_msg="G-law vs exact Hertz (conical)")
     np.testing.assert_allclose(
+        # Reference's precision: physics_reference.md 5 prints 8.48e10 (3 digits, half a unit is
+        # 6e-4 relative); measured -4.4e-4, the tolerance 0.005 is looser than the printing needs
+        # but below the G-law's own 10 % agreement with Hertz.
         hz.empirical_g_coefficient(0.43, "conical") ** -1.5, 8.48e10, rtol=0.005, err_msg="1/G_cone^1.5"
     )
 
@@ -209,6 +216,8 @@ def test_g_law_reproduces_seed_penetration():
         err_msg="seed's static penetration",
     )
     np.testing.assert_allclose(
+        # Reference's precision: physics_reference.md 5 prints 4.055e-8 (4 digits); measured
+        # +1.9e-5.
         hz.empirical_g_coefficient(0.43, "worn"), 4.055e-8, rtol=1e-3, err_msg="G_worn"
     )
     with pytest.raises(ConfigError, match="tread"):
@@ -239,6 +248,8 @@ def test_conformal_contacts_are_clamped_and_flagged():
     eps = 1e-9
     lo = hz.clamp_curvatures(1.0, 1.0 / hz.RATIO_MAX - eps)
     hi = hz.clamp_curvatures(1.0, 1.0 / hz.RATIO_MAX + eps)
+    # Continuity: a continuous clamp moves by about its slope (<= 1) times the 2 eps step; 3 eps
+    # catches a jump.
     np.testing.assert_allclose(lo[1], hi[1], atol=3 * eps, err_msg="clamp continuity")
 
 

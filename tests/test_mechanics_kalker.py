@@ -34,11 +34,15 @@ def test_continuity_at_circle():
     )
     for nu in (0.0, 0.28, 0.5):
         c = kk.kalker_coefficients([1.0 - 1e-10, 1.0, 1.0 + 1e-10], nu)
+        # Continuity (verification): over a step of 1e-10 in a/b a continuous C moves by about
+        # |dC/dg| 1e-10 <~ 1e-9 relative; 1e-8 still catches any jump between the two halves' rules.
         np.testing.assert_allclose(c[0], c[2], rtol=1e-8, err_msg=f"continuity at a/b = 1, nu = {nu}")
 
 
 def test_continuity_at_asymptote_junction():
     for nu in (0.0, 0.28, 0.5):
+        # Continuity as at a/b = 1: 1e-8 relative over a step of 1e-10 (a jump between table and
+        # asymptote would show).
         c = kk.kalker_coefficients([0.1 - 1e-10, 0.1, 1 / (0.1 - 1e-10), 10.0], nu)
         np.testing.assert_allclose(c[0], c[1], rtol=1e-8, err_msg=f"short junction g = 0.1, nu = {nu}")
         np.testing.assert_allclose(c[2], c[3], rtol=1e-8, err_msg=f"long junction g = 0.1, nu = {nu}")
@@ -67,6 +71,8 @@ def test_raw_asymptotes_against_tenth_rows(nu_index, nu):
 def test_asymptote_quoted_values():
     """physics_reference.md 7.2 item 3: at nu = 0.25, C11 -> 3.29 and C22 -> 2.47 at g = 0.1."""
     short = kk.short_ellipse_asymptotes(0.1, 0.25)
+    # Reference's precision: physics_reference.md 7.2 prints 2 decimals (half a unit is 5e-3;
+    # measured 3.2899, 2.4674).
     np.testing.assert_allclose([short[0], short[1]], [3.29, 2.47], atol=5e-3, err_msg="quoted asymptotes")
 
 
@@ -142,6 +148,7 @@ def test_table_nodes_reproduced_exactly():
     for i, nu in enumerate(kk.KALKER_NU_NODES):
         np.testing.assert_allclose(
             kk.kalker_coefficients(G_NODES, nu),
+            # Interpolation reproduces its own nodes: round-off only (1e-12).
             kk.KALKER_TABLE[0, :, :, i].T,
             rtol=1e-12,
             err_msg=f"short half nodes, nu = {nu}",
@@ -154,6 +161,8 @@ def test_contact_tiny_creepage_case():
     c = kk.kalker_coefficients([a / b], 0.28)
     f = kk.linear_creep_forces(np.array([[1e-5, 0.0, 0.0]]), np.array([a]), np.array([b]), c, shear)
     np.testing.assert_allclose(f[0, 0], -247.0, rtol=_CONTACT_TINY_CREEP_TOLERANCE, err_msg="F_x vs CONTACT")
+    # Reference's precision: physics_reference.md 7.2 item 5 prints 3.73 (2 decimals); one unit of
+    # the last digit (measured 3.7334).
     np.testing.assert_allclose(c[0, 0], 3.73, atol=0.01, err_msg="C11 at a/b = 0.5, nu = 0.28")
 
 
@@ -185,6 +194,8 @@ def test_crown_example_magnitudes():
     a, b = 6.15e-3, 4.84e-3
     c = kk.kalker_coefficients([a / b], 0.25)
     f = kk.creep_coefficients(np.array([a]), np.array([b]), c, 8.08e10)  # G of E = 2.1e11, nu = 0.3
+    # Reference's precision: physics_reference.md 2.2 prints '~' values with 2-3 significant digits
+    # (half a unit of 2.3e4 is 2.2 %); measured +0.4 %, -0.4 %, +1.3 %.
     np.testing.assert_allclose(f[0, :3], [1.05e7, 9.7e6, 2.3e4], rtol=0.03, err_msg="f11, f22, f23 orders")
 
 

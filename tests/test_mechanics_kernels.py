@@ -171,6 +171,8 @@ def test_physics_pins_through_kernel():
     out = evaluate_contacts_taichi(inputs, ContactParameters(friction_coefficient=0.3))
     assert out["creepage"][0, 0] > 0 and out["force_contact"][0, 0] < 0, "F_x opposes xi_x"
     np.testing.assert_allclose(
+        # Closed forms (full slip: |F| = mu N; the normal force's vertical share at delta = 0 is N):
+        # round-off only.
         abs(out["force_contact"][1, 0]), 0.3 * 7e4, rtol=1e-12, err_msg="full slip: mu N"
     )
     np.testing.assert_array_equal(out["force_contact"][2], 0.0, err_msg="no load: no force")

@@ -65,6 +65,7 @@ def test_backward_frame():
     d = np.array([0.0, 0.4, -1.1])
     t1, t2, n = cr.contact_frame(d, -1.0)
     np.testing.assert_array_equal(t1, [[-1.0, 0.0, 0.0]] * 3)
+    # Unit vectors: round-off only (1e-15).
     np.testing.assert_allclose(np.cross(t1, t2), n, atol=1e-15, err_msg="t1 x t2 = n backwards too")
     np.testing.assert_allclose(np.cross(n, t1), t2, atol=1e-15, err_msg="t2 = n x t1")
     for a, b in zip(cr.contact_frame(d), cr.contact_frame(d, np.ones(3))):
@@ -95,6 +96,9 @@ def test_issue_14_case(backend):
     }
     fwd = evaluate(base)
     back = evaluate(_turned(base))
+    # Closed forms (pure spin; F_y saturated at mu N): round-off only. back vs fwd contact forces:
+    # the turn is exact up to cos/sin(yaw + pi) round-off, 1e-9 N of 3e4 N. The track forces are
+    # issue 14's printed values (to 1 N: half a unit, 0.5 N).
     np.testing.assert_allclose(fwd["creepage"][0], [0.0, 0.0, -np.sin(np.deg2rad(65.0)) / r0], atol=1e-12)
     np.testing.assert_allclose(fwd["force_contact"][0, 1:], [9000.0, 30e3], rtol=1e-12, err_msg="F_y = mu N")
     np.testing.assert_allclose(back["force_contact"], fwd["force_contact"], rtol=0, atol=1e-9)

@@ -56,6 +56,11 @@ def _lma_new() -> Profile:
 def test_simpack_s1002_manchester():
     p = read_profile(DATA / "MBench_S1002_v3.prw")
     assert p.kind == "wheel" and p.n_points == 399 and p.lateral_sign == 1.0
+    # Reading on values of a real file: u_min, u_max are its end samples after mirror.y and
+    # inversion, to its 6 printed decimals (reference precision). The flange tip: the S1002 design
+    # (28 mm high, about 55 mm from the taping line), to the sample spacing around it (0.1 mm;
+    # measured -54.892) and 1e-3 mm (measured 27.9995). h.min: regression pin of the file's lowest
+    # point (measured -2.63568 mm); r = r0 at u = 0 to 1e-3 mm (the file's taping line).
     assert p.u_min / MM == pytest.approx(-69.612628, abs=1e-6)  # mirror.y + inversion applied
     assert p.u_max / MM == pytest.approx(60.0, abs=1e-9)
     u_tip, h_tip = _tip(p)
@@ -74,6 +79,9 @@ def test_simpack_uic60_canted_and_ban_equivalence():
     np.testing.assert_array_equal(prr.h, ban.h)
     assert prr.lateral_sign == 1.0 and ban.lateral_sign == -1.0
     u_top, h_top = _tip(prr)
+    # The file's values: its origin is the top of the canted head to about 1 mm in u (measured -0.18
+    # mm) and 1e-3 mm in h (measured -6e-5 mm); u_min and h.min to the file's printed decimals
+    # (measured -43.704898, -38.510726).
     assert abs(u_top) < 1.0 and abs(h_top) < 1e-3  # origin = (about) the highest point of the canted head
     assert prr.u_min / MM == pytest.approx(-43.7049, abs=1e-3)  # gauge face at negative u
     assert prr.h.min() / MM == pytest.approx(-38.510726, abs=1e-6)
@@ -83,6 +91,7 @@ def test_ban_to_file_lateral_round_trip():
     ban = read_profile(DATA / "MBench_UIC60_v3.ban")
     raw = np.loadtxt([ln.lstrip('"') for ln in (DATA / "MBench_UIC60_v3.ban").read_text().splitlines()[31:]])
     y_file = ban.to_file_lateral_mm(ban.u)
+    # Round trips of the file's own numbers: round-off only.
     np.testing.assert_allclose(np.sort(y_file), np.sort(raw[:, 0]), rtol=0, atol=1e-12)
     np.testing.assert_allclose(ban.from_file_lateral_mm(y_file), ban.u, rtol=0, atol=1e-18)
     assert ban.to_file_lateral_mm(0.001) == pytest.approx(-1.0)
@@ -96,6 +105,9 @@ def test_uic60_true_vertical_sides_need_bounds():
     p = read_profile(DATA / "uic60_true.prr", bounds=(-40.4, 40.4))
     assert p.kind == "rail" and p.u_min / MM >= -40.4 and p.u_max / MM <= 40.4
     u_top, h_top = _tip(p)
+    # Design profile (UIC 60, uncanted): crown on the axis (round-off), symmetric head to 1e-3 mm
+    # (measured 5.6e-5 mm: the digitised file), crown radius R300 to 1e-3 relative (measured
+    # -7.9e-5).
     assert abs(u_top) < 1e-9 and abs(h_top) < 1e-9  # uncanted, crown on the axis
     spline = ProfileSpline(p)
     u = np.linspace(-0.035, 0.035, 71)
@@ -107,6 +119,8 @@ def test_uic60_true_vertical_sides_need_bounds():
 def test_measured_worn_pair():
     wheel = read_profile(DATA / "worn_high_mileage.prw")
     assert wheel.kind == "wheel" and wheel.n_points == 638
+    # Regression pins of a measured file (no design values exist for a worn wheel): its end samples
+    # (measured 3.934136 mm, 1e-3 mm) and the flange tip height (measured 35.3617 mm, 0.01 mm).
     assert wheel.u_min / MM == pytest.approx(3.933784, abs=1e-3) and wheel.u_max / MM == pytest.approx(
         143.44084
     )
@@ -125,6 +139,8 @@ def test_miniprof_wheel_files():
     w = read_profile(DATA / "right-wheel-v1-pre-dry.whl")
     assert w.kind == "wheel" and w.n_points == 664 and w.lateral_sign == 1.0
     u_tip, h_tip = _tip(w)
+    # The file's printed values (4 decimals): its highest sample, read back to the printed
+    # precision.
     assert u_tip == pytest.approx(19.1051, abs=1e-4) and h_tip == pytest.approx(28.1481, abs=1e-4)
     assert w.u_max / MM == pytest.approx(143.2897)  # decreasing file, reversed
     # Car7216: the (Sd/Sh/qR) line is not data; the measured flange back and the flange tip back-track.
@@ -138,6 +154,10 @@ def test_miniprof_wheel_files():
 
 def test_legend_lma_and_en15302_wheels():
     lma = read_profile(DATA / "LMA.txt", kind="wheel", z_up=False)
+    # LMA design: the flange tip (-54, 28) mm lies on a sample (round-off). EN 15302 wheels A, B, H,
+    # I: S1002's tip (-55, 28) mm to the sample spacing (0.1 mm; measured -55.015) and 1e-3 mm; r =
+    # r0 at u = 0 to 0.01 mm (measured <= 3.5e-3 mm); their flange equals the Manchester S1002
+    # within 3e-3 mm (measured 1.9e-3 mm: two independent digitisations of one design).
     assert lma.n_points == 1358 and _tip(lma) == pytest.approx((-54.0, 28.0), abs=1e-9)
     assert lma.u_min / MM == -70.0 and lma.u_max / MM == 65.0
     s1002 = ProfileSpline(read_profile(DATA / "MBench_S1002_v3.prw"))
@@ -155,6 +175,9 @@ def test_en15302_rail_and_bytebunny_s1002():
     rail = read_xy(DATA / "SUIC519A.dat", kind="rail", z_up=True)
     assert rail.n_points == 1001 and rail.u_min / MM == -32.5
     assert rail.h[0] / MM == pytest.approx(-14.0)  # gauge point, 14 mm below the datum
+    # The file's values (measured 14.3325, 0.49178 mm); the ByteBunny S1002's tip is on a sample
+    # (1e-6 mm), and it matches the Manchester S1002 within 3e-3 mm (measured 2.5e-3 mm: independent
+    # digitisations).
     assert _tip(rail) == pytest.approx((14.3325, 0.492), abs=2e-3)
     with pytest.raises(ProfileError) as exc:
         read_xy(DATA / "S1002.wheel", kind="wheel", flange_side="positive", z_up=False)
@@ -197,12 +220,17 @@ def base_wheel(tmp_path):
     return read_simpack(_simpack(tmp_path / "base.prw", Y_BASE, Z_WHEEL))
 
 
+# The same numbers read through another convention (mirror, inversion, shift, rotation, units):
+# equal up to round-off of the transformation (atol in m: 1e-15 to 1e-18 by the operations
+# involved).
 def _same(p: Profile, q: Profile, atol=1e-15):
     np.testing.assert_allclose(p.u, q.u, rtol=0, atol=atol)
     np.testing.assert_allclose(p.h, q.h, rtol=0, atol=atol)
 
 
 def test_simpack_mirror_inversion(tmp_path, base_wheel):
+    # The synthetic flange peak (-50 mm, tilted by -0.02 y) lies within one sample spacing (3 mm) of
+    # -51 mm.
     assert base_wheel.n_points == 41 and _tip(base_wheel)[0] == pytest.approx(-51.0, abs=3.1)
     _same(read_simpack(_simpack(tmp_path / "my.prw", -Y_BASE, Z_WHEEL, mirror_y=1)), base_wheel)
     _same(read_simpack(_simpack(tmp_path / "mz.prw", Y_BASE, -Z_WHEEL, mirror_z=1)), base_wheel)
@@ -401,6 +429,8 @@ def test_miniprof_synthetic_orientation_and_errors(tmp_path):
     body = "".join(('"' if i else " ") + f"{a:.4f}\t{-(a * a) / 300:.6f}\n" for i, a in enumerate(x))
     (tmp_path / "r.ban").write_text(header + body)
     rail = read_miniprof(tmp_path / "r.ban")
+    # The synthetic values x^2 / 300 (x multiples of 1.5 mm) are exact in the printed decimals:
+    # round-off only.
     assert rail.lateral_sign == -1.0 and _tip(rail) == pytest.approx((0.0, 0.0), abs=1e-12)
     np.testing.assert_allclose(rail.h, -((rail.u / MM) ** 2) / 300 * MM, atol=1e-12)
     _same(
@@ -486,6 +516,7 @@ def test_profiles_module_does_not_import_taichi():
 def test_spline_interpolates_nodes():
     for p in (_lma_new(), read_profile(DATA / "MBench_UIC60_v3.prr")):
         s = ProfileSpline(p)
+        # An interpolating spline reproduces its nodes: round-off only.
         np.testing.assert_allclose(s.height(p.u), p.h, rtol=0, atol=1e-15)
         assert s.u_min == p.u_min and s.u_max == p.u_max
 
@@ -502,6 +533,8 @@ def test_spline_circle_slope_and_curvature(kind):
     convex, _ = _circle_profile(kind, radius)
     s = ProfileSpline(convex)
     u = np.linspace(-0.045, 0.045, 91)
+    # Closed form (circle) vs the cubic spline's interpolation error (0.25 mm spacing on R = 0.1 m):
+    # measured 1.5e-11 in the slope (the 1e-6 bound is loose) and 4.4e-6 relative in the curvature.
     np.testing.assert_allclose(s.slope(u), -u / np.sqrt(radius**2 - u**2), rtol=0, atol=1e-6)
     np.testing.assert_allclose(s.curvature(u), 1 / radius, rtol=1e-5)  # convex toward the other body: +1/R
     concave, _ = _circle_profile(kind, radius, sign=-1.0)
@@ -513,6 +546,7 @@ def test_spline_cone_and_clamping():
     cone = Profile("wheel", u, -0.05 * u, "cone", 1.0)
     s = ProfileSpline(cone)
     x = np.linspace(-0.059, 0.059, 50)
+    # A cubic spline is exact on a straight line: round-off only (curvature measured 6e-13 1/m).
     np.testing.assert_allclose(s.slope(x), -0.05, atol=1e-12)
     np.testing.assert_allclose(s.curvature(x), 0.0, atol=1e-9)
     outside = np.array([-1.0, 1.0])
@@ -531,6 +565,8 @@ def test_smoothing_spline():
     err_interp = np.abs(interp.curvature(x) - 1 / 0.3).max()
     err_smooth = np.abs(smooth.curvature(x) - 1 / 0.3).max()
     assert err_smooth < 0.01 * err_interp and err_smooth < 1.0
+    # Physics of the test: 2 um rms noise; the smoothed curve stays within 5 sigma of the true
+    # circle.
     assert np.abs(smooth.height(u) - p.h).max() < 10e-6
     with pytest.raises(ConfigError, match="smoothing"):
         ProfileSpline(noisy, smoothing=-1.0)
@@ -556,6 +592,9 @@ def test_discretise_arc_length_uniform():
         exact = quad(
             lambda t: math.sqrt(1 + spline.slope(t) ** 2), pts.u[k], pts.u[k + 1], epsabs=0, epsrel=1e-13
         )[0]
+        # Two quadratures of the same integral (Gauss-Legendre 8 x 40 vs adaptive to 1e-13): 1e-10
+        # is their agreement with room. Uniformity: the discretiser solves for arc length to about
+        # 1e-12 (splines.py); 1e-6 is loose.
         assert ds[k] == pytest.approx(exact, rel=1e-10)
     assert np.abs(ds / ds.mean() - 1).max() < 1e-6
     np.testing.assert_allclose(pts.h, spline.height(pts.u))
@@ -567,6 +606,8 @@ def test_discretise_circle_uniform_angle_and_lateral():
     p, _ = _circle_profile("wheel", 0.1)
     pts = discretise_wheel(p, 101)
     angle = np.arctan(pts.slope)
+    # Circle: uniform arc length = uniform angle, up to the spline's slope error (measured 3.1e-6
+    # relative).
     np.testing.assert_allclose(np.diff(angle), np.diff(angle).mean(), rtol=1e-5)
     lat = discretise_wheel(p, 11, spacing="lateral")
     np.testing.assert_allclose(lat.u, np.linspace(-0.05, 0.05, 11))
@@ -587,6 +628,7 @@ def test_hollow_wear_shape():
     worn = hollow_wear(new, depth=depth, width=width, centre=centre)
     assert worn.kind == "wheel" and worn.name == "LMA_reconstructed_hollow" and "depth=0.001" in worn.source
     i_c = int(np.argmin(np.abs(new.u - centre)))
+    # Closed form of the groove (depth cos^2): round-off only.
     assert new.h[i_c] - worn.h[i_c] == pytest.approx(depth, rel=1e-12)
     outside = np.abs(new.u - centre) >= width / 2
     np.testing.assert_array_equal(worn.h[outside], new.h[outside])
@@ -634,6 +676,8 @@ def test_reconstructed_lma_matches_legend_lma():
     recon = _lma_new()
     assert recon.n_points == legend.n_points == 1358
     dev = ProfileSpline(recon).height(legend.u) - legend.h
+    # Reference's precision: the legend file is rounded to 1e-6 mm and the construction is within
+    # 9.2e-7 mm (README).
     assert np.abs(dev).max() < 2e-6 * MM  # README: max 9.2e-7 mm (construction), file rounded to 1e-6 mm
     assert np.sqrt(np.mean(dev**2)) < 1e-6 * MM
     assert _tip(recon) == pytest.approx((-54.0, 28.0), abs=1e-9)
@@ -656,6 +700,8 @@ def test_make_profiles_regenerates_shipped_files_exactly(tmp_path, capsys):
     expected = hollow_wear(
         _lma_new(), depth=module.HOLLOW_DEPTH_M, width=module.HOLLOW_WIDTH_M, centre=module.HOLLOW_CENTRE_M
     )
+    # Reference's precision: the file's 6 decimals (half a unit plus margin); the legend deviation <
+    # 1e-5 m is the construction's documented bound.
     _same(worn, expected, 0.6e-6 * MM)  # the file has 6 decimals in mm
     assert module.deviation_from(DATA / "LMA.txt")["vertical_max"] < 1e-5
 
@@ -692,6 +738,8 @@ def test_trim_cuts_folds_around_the_highest_point():
     with pytest.warns(ProfileWarning, match=r"trim: kept the monotone part from line 21 to line 482"):
         rail = read_profile(DATA / "site_b_hr.prr", trim=True)
     assert rail.u.size == 462
+    # The file's samples at the trim ends (its printed digits; pytest.approx's default 1e-6
+    # relative).
     assert rail.u[0] == pytest.approx(-0.036898592) and rail.u[-1] == pytest.approx(0.036767956)
     with pytest.warns(ProfileWarning, match="trim"):
         head = read_profile(DATA / "uic60_true.prr", trim=True)  # vertical flanks cut

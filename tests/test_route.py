@@ -44,6 +44,7 @@ def test_clothoid_curvature_linear_and_heading_quadratic():
     r = Route()
     u = np.linspace(0.0, LT, 181)
     s = T0 + u
+    # Closed forms of the clothoid (linear curvature, quadratic heading): round-off only.
     np.testing.assert_allclose(r.curvature(s), u / (R * LT), rtol=1e-14, atol=1e-18)
     np.testing.assert_allclose(r.dcurvature_ds(s[:-1]), 1.0 / (R * LT), rtol=1e-15)
     np.testing.assert_allclose(r.heading(s), u * u / (2.0 * R * LT), rtol=1e-14, atol=1e-18)
@@ -73,6 +74,9 @@ def test_position_against_the_fresnel_clothoid_and_the_circle():
     psi1 = r.heading(T0 + LT)
     cx, cy = x1 - R * math.sin(psi1), y1 + R * math.cos(psi1)
     xa, ya = r.position(np.linspace(T0 + LT, 300.0, 41))
+    # The arc's points on its circle: positions come from 24-node Gauss-Legendre per piece, exact
+    # to rounding (route.py); 1e-9 m over ~300 m is round-off with room. The next lines bound each
+    # closed form by its next series term (physics).
     np.testing.assert_allclose(np.hypot(xa - cx, ya - cy), R, rtol=0, atol=1e-9)
     # shift p ~ L^2/(24 R): the closed form is good to its next term L^4/(2688 R^3) (3.8e-4 m here)
     p = cy - R
@@ -89,6 +93,7 @@ def test_cant_ramp_linear_and_sign_conventions():
     phi_c = math.asin(0.120 / 1.5)
     u = np.linspace(0.0, LT, 91)
     # left curve: right (outer) rail high -> the track frame rolls negatively about +x
+    # Closed forms (linear ramp in the angle): round-off only.
     np.testing.assert_allclose(r.cant_angle(T0 + u), -phi_c * u / LT, rtol=1e-14, atol=1e-18)
     np.testing.assert_allclose(r.dcant_ds(T0 + u[:-1]), -phi_c / LT, rtol=1e-15)
     assert r.cant_angle(200.0) == pytest.approx(-phi_c, rel=1e-15) and r.curvature(200.0) == 1.0 / R
@@ -108,6 +113,8 @@ def test_left_and_right_curves_mirror():
         np.testing.assert_array_equal(getattr(right, name)(s), -getattr(left, name)(s), err_msg=name)
     np.testing.assert_array_equal(right.cant_height_m(s), left.cant_height_m(s))
     (xl, yl), (xr, yr) = left.position(s), right.position(s)
+    # Mirror images: the same quadrature with the heading's sign flipped, round-off of positions
+    # ~400 m (1e-12).
     np.testing.assert_allclose(xr, xl, rtol=0, atol=1e-12)
     np.testing.assert_allclose(yr, -yl, rtol=0, atol=1e-12)
     assert yl[-1] > 50.0  # a left curve turns toward +y
@@ -141,6 +148,8 @@ def test_vectorised_shapes():
 
 def test_equilibrium_cant_and_unbalanced_acceleration():
     # physics_reference 4, R = 400 m
+    # Reference's precision: physics_reference 4 prints these with 1 decimal (half a unit 0.05) or
+    # to the mm (0.5); the 11.8 rule is 1500 / (3.6^2 9.81) = 11.798 rounded (2e-4 relative).
     assert equilibrium_cant_mm(80.0, 400.0) == pytest.approx(188.8, abs=0.05)
     assert equilibrium_cant_mm(100.0, 400.0) == pytest.approx(295.0, abs=0.5)
     assert equilibrium_cant_mm(80.0, 400.0) - 120.0 == pytest.approx(69.0, abs=0.5)  # deficiency
@@ -153,6 +162,8 @@ def test_equilibrium_cant_and_unbalanced_acceleration():
     h_eq = equilibrium_cant_mm(80.0, 400.0)
     assert unbalanced_acceleration(80.0, 400.0, h_eq) == pytest.approx(0.0, abs=1e-12)
     speeds = np.array([80.0, 100.0])
+    # Closed form h = s0 V^2 / (g R) evaluated by hand to 2 decimals (188.772, 294.956): half a
+    # unit, 0.005 mm.
     np.testing.assert_allclose(equilibrium_cant_mm(speeds, 400.0), [188.77, 294.96], atol=0.005)
 
 

@@ -267,6 +267,9 @@ def test_wheel_loads_at_rest_sum_to_the_weight():
     q0 = static_wheel_loads(sim.vp)[0, 0] / 2
     for w in range(2):
         total = _wheel_sum(log[w], L.LOGW_Q)
+        # The issue's bounds (0.1 % on the sum, 0.5 % per wheel; docstring): acceptance bounds
+        # judged by the issue, far above the settling tolerance (1e-9 of the loads) that the physics
+        # leaves.
         np.testing.assert_allclose(total, weight, rtol=1e-3, err_msg=f"speed {speeds[w]} m/s")
         for a in range(4):
             for k in range(2):
@@ -515,6 +518,8 @@ def test_scene_runs_through_the_cli(scene, tmp_path, capsys):
     for key in SUMMARY_KEYS:
         assert key in summary, key
     assert summary["derailed"] is False and summary["events"] == []
+    # Run-length bookkeeping: the run stops at the first step past 1 m (V dt <= 2.8 mm; 0.05 m is
+    # judged); the time to one step (dt = 1e-4 s, 2e-4 with room).
     assert summary["distance_m"] == pytest.approx(1.0, abs=0.05)
     speed = summary["speed_kmh"] / 3.6
     assert summary["sim_time_s"] == pytest.approx(1.0 / speed, abs=2e-4)
@@ -575,6 +580,8 @@ def test_derailment_stops_the_world_cleanly(kick):
     assert rows >= 2
     assert np.all(np.isfinite(log[:rows])), "rows before the stop must be intact"
     assert np.all(np.isnan(log[rows:]))
+    # Time stamps are sums of dt = 1e-4 s: round-off of up to 200 additions (1e-9 relative with
+    # room).
     np.testing.assert_allclose(log[:rows, L.LOG_TIME], 1e-3 * np.arange(1, rows + 1), rtol=1e-9)
     if kick == "vertical":
         lift = log[:rows, L.wheelset_column(0, D.WZ)] - q[0, D.wheelset_dof(0, D.WZ)]

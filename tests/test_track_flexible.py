@@ -195,6 +195,9 @@ def test_modes_are_mass_orthonormal_and_omega_exact():
             omega = (k * np.pi / p.section_length) * np.sqrt(p.rail_torsion_stiffness / rho_i0)
         else:
             omega = (k * np.pi / p.section_length) ** 2 * np.sqrt(p.rail_modulus * ei / p.rail_mass)
+        # Closed forms (free-free modes of a simply supported beam / string, physics_reference 7.3
+        # item 5): round-off only (1e-15 for the same formula, 1e-13 through the RHS's sums and the
+        # Taichi sine recurrence).
         np.testing.assert_allclose(free.mode_frequencies(fam), omega, rtol=1e-15)
         for side in (0, 1):
             state = np.zeros((n, lay.n_dof))
@@ -204,6 +207,7 @@ def test_modes_are_mass_orthonormal_and_omega_exact():
             acc_t = _kernels().track_accelerations_taichi(tpf, state, np.zeros_like(state))
             np.testing.assert_allclose(np.diag(acc_t[:, lay.modes(side, fam)]), -(omega**2), rtol=1e-13)
     # physics_reference 3.2's numbers: sqrt(EI/m) = 330.5 and 133 m^2/s, sqrt(GK/rho I0) = 819 m/s
+    # Reference's precision: physics_reference 3.2 prints these to 0.1 (or 1) m^2/s, m/s.
     assert tp[0, F.T_C_V] == pytest.approx(330.5, abs=0.1)
     assert tp[0, F.T_C_L] == pytest.approx(133.4, abs=0.1)
     assert tp[0, F.T_C_T] == pytest.approx(819.3, abs=0.1)
@@ -217,6 +221,8 @@ def test_stiffness_and_damping_are_symmetric():
     for shift in (0.0, 0.37):
         mass, c, k = R.track_matrices(SMALL, shift)
         assert np.all(mass > 0)
+        # Reciprocity (Maxwell-Betti): K and C of a linear elastic system are symmetric; the probing
+        # sums give round-off of the largest entry (1e-12).
         np.testing.assert_allclose(k, k.T, rtol=0, atol=1e-12 * np.abs(k).max())
         np.testing.assert_allclose(c, c.T, rtol=0, atol=1e-12 * np.abs(c).max())
         assert np.linalg.eigvalsh(k / np.sqrt(np.outer(mass, mass))).min() > 0  # supported: positive definite
@@ -230,6 +236,9 @@ def test_static_deflection_close_to_winkler(shift):
     tp = F.pack_track(p)
     rs = R.rail_state_at(tp, q[None], np.zeros((1, q.size)), loads[None, :, 0, F.LOAD_X])
     dz = rs[0, 0, :, 1]
+    # Symmetry: round-off. Winkler: the continuous-support closed form vs discrete sleepers, +-10 %
+    # (physics_reference 3.1). Pad loads sum to the wheel load up to the load carried by the ballast
+    # shear and the truncated modes (1e-3, judged).
     assert dz[0] == pytest.approx(dz[1], rel=1e-12)  # symmetric
     assert -dz[0] * 1e3 == pytest.approx(_WINKLER_MM, rel=0.10)
     pads = R.pad_forces_numpy(tp, q[None], np.zeros((1, q.size)), [shift])
@@ -251,6 +260,8 @@ def test_receptance_at_low_frequency_is_static():
     for fam in (F.FAMILY_VERTICAL, F.FAMILY_LATERAL, F.FAMILY_TORSION):
         sl = lay.modes(0, fam)
         scale = np.abs(static[sl]).max()
+        # Physics: at 2 Hz, 50 x below the first resonance, the dynamic amplification 1 / (1 - (f /
+        # f1)^2) differs from 1 by ~4e-4; 1 % of the peak is judged.
         np.testing.assert_allclose(np.abs(dyn[sl]), np.abs(static[sl]), rtol=0, atol=0.01 * scale)
 
 
@@ -341,6 +352,8 @@ def test_rail_forces_are_continuous_through_a_support_relabelling():
     after = R.track_accelerations_numpy(tp, x2, xd2, loads, [eps])
     rails = slice(0, SMALL.layout.sleeper_offset)
     scale = np.abs(before[0, rails]).max()
+    # Continuity: the supports moved by 2 eps = 2e-9 m, so the forces change by ~ (their gradient) x
+    # 2e-9 m; 1e-6 of the peak leaves room and catches a wrong relabelling (an O(1) change).
     np.testing.assert_allclose(after[0, rails], before[0, rails], rtol=0, atol=1e-6 * scale)
     inner = slice(SMALL.layout.sleeper(1, 0), SMALL.layout.sleeper(SMALL.n_sleepers - 2, 0))
     shifted = slice(SMALL.layout.sleeper(0, 0), SMALL.layout.sleeper(SMALL.n_sleepers - 3, 0))

@@ -145,6 +145,7 @@ def test_static_wheel_loads_sum_to_the_weight():
     loads = static_wheel_loads(PARAMS)
     assert loads.shape == (4,)
     weight = (PARAMS.mc + 2 * PARAMS.mb + 4 * PARAMS.mw) * PARAMS.g
+    # Statics: the same products summed in another order, round-off only.
     assert abs(loads.sum() - weight) <= 1e-12 * weight
     # (Mc / 4 + Mb / 2 + Mw) g on each: 7900 + 1600 + 1900 kg = 11400 kg
     np.testing.assert_allclose(loads, 11_400.0 * 9.81, rtol=1e-15)
@@ -186,6 +187,7 @@ def test_carbody_bounce_on_the_air_springs(impl):
     q = np.zeros(D.N_DOF)
     q[D.CAR_Z] = dz
     qdd = _eval(q, impl=impl)
+    # Closed forms of linear springs and dampers: exact up to round-off (1e-12).
     np.testing.assert_allclose(qdd[D.CAR_Z], -4 * PARAMS.ksz * dz / PARAMS.mc, rtol=1e-12)
     # the bogies feel the reaction: +2 Ksz dz / Mb each
     for j in range(2):
@@ -209,6 +211,8 @@ def test_carbody_roll_stiffness_includes_the_gravity_overturning_moment():
     qdd = _eval(q)
     h = PARAMS.hc - PARAMS.hs
     k_roll = 4 * PARAMS.ksz * PARAMS.ls**2 + 4 * PARAMS.ksy * h**2 - PARAMS.mc * PARAMS.g * h
+    # Closed form to first order in phi = 1e-6: the neglected O(phi^2) terms are ~1e-6 relative,
+    # hence 1e-5 (measured 2.6e-12: the model's moment arms are linear too).
     np.testing.assert_allclose(qdd[D.CAR_ROLL], -k_roll * phi / PARAMS.icx, rtol=1e-5)
     np.testing.assert_allclose(qdd[D.CAR_Y], -4 * PARAMS.ksy * h * phi / PARAMS.mc, rtol=1e-5)
     # the gravity term matters (2.8 % of the roll stiffness here, far above the 1e-5 tolerance):
@@ -223,6 +227,8 @@ def test_wheelset_primary_lateral_and_yaw_stiffness():
         q[D.wheelset_dof(a, D.WY)] = 0.002
         qdd = _eval(q)
         np.testing.assert_allclose(
+            # Closed forms: the lateral spring is exact (round-off); the yaw moment to first order
+            # in psi = 1e-6 (1e-5, as for the roll above).
             qdd[D.wheelset_dof(a, D.WY)], -2 * PARAMS.kpy * 0.002 / PARAMS.mw, rtol=1e-12
         )
         q = np.zeros(D.N_DOF)
@@ -249,6 +255,7 @@ def test_bump_stop_and_yaw_damper_laws():
         -(f_d1 + k1 * 0.01),
         f_d1 + k1 * 0.01,
     ]
+    # Closed forms of the force laws: round-off only (1e-9 N floor for the zeros).
     np.testing.assert_allclose(f, expected, rtol=1e-14, atol=1e-9)
     # continuous slope at p = d1: k1
     eps = 1e-7
@@ -287,6 +294,8 @@ def test_cant_pushes_every_body_toward_the_low_rail(impl):
         base = D.BODY_BASE[body]
         assert qdd[base + 1] > 0
         np.testing.assert_allclose(
+            # Closed forms (gravity on the canted axes): round-off; g (1 - cos phi) is a difference
+            # of nearly equal numbers (cancellation of ~1e-3), hence 1e-9.
             qdd[base + 1], -PARAMS.g * math.sin(phi), rtol=1e-12, err_msg=D.BODY_NAMES[body]
         )
         np.testing.assert_allclose(
@@ -314,6 +323,7 @@ def test_centripetal_acceleration_points_out_of_the_curve(impl):
     fast = _eval(q, track=track, speed=speed, impl=impl)
     for body in range(D.N_BODIES):
         base = D.BODY_BASE[body]
+        # Closed form; the difference of two accelerations carries their round-off (1e-9).
         np.testing.assert_allclose(fast[base + 1] - slow[base + 1], -(speed**2) * kappa, rtol=1e-9)
 
 
@@ -359,6 +369,8 @@ def test_carbody_chord_offset():
     q = np.zeros(D.N_DOF)
     q[D.CAR_Y] = offset
     qdd = _eval(q, track=track)
+    # Closed form: the chord offset frees the air springs exactly (measured 0.0 against 0.42 m/s^2
+    # at y_c = 0).
     assert abs(qdd[D.CAR_Y]) < 1e-9
 
 
@@ -392,6 +404,8 @@ def _quasi_static(kappa, phi, speed, vp=VP):
             jac[:, i] = (residual(xp)[0, free] - residual(xm)[0, free]) / (2 * h)
         x = x - np.linalg.solve(jac, r)
     r = residual(x)[0]
+    # Convergence of the helper's Newton solve (residual accelerations, m/s^2): a solver tolerance,
+    # not a physics bound.
     assert np.max(np.abs(r[free])) < 1e-9, r[free]
     assert abs(r[D.CAR_X]) < 1e-9, r[D.CAR_X]
     pr = vp[0]
@@ -543,6 +557,8 @@ def test_gyroscopic_moments_match_the_rate_of_angular_momentum():
     no_spin = vehicle_accelerations_numpy(vp0, q, qd, wf, wm, track, np.array([speed]))[0]
     gyro_x = (with_spin - no_spin)[D.wheelset_dof(0, D.WROLL)] * PARAMS.iwx
     gyro_z = (with_spin - no_spin)[D.wheelset_dof(0, D.WYAW)] * PARAMS.iwz
+    # Against the rate of angular momentum by a central difference over h = 1e-5 s: its O(h^2) error
+    # and round-off; 1e-4 is judged. The closed form below: round-off (1e-9).
     np.testing.assert_allclose([gyro_x, gyro_z], [-needed[0], -needed[2]], rtol=1e-4)
     # signs in words: turning left at V kappa (no relative rates), the spin (angular momentum along
     # +y) needs a moment about -x; unbalanced, the wheelset rolls left end up (+x)
@@ -578,6 +594,7 @@ def test_pack_layout():
     for i, name in enumerate(P.PACKED_FIELDS):
         assert vp[0, i] == getattr(PARAMS, name), name
     assert vp[1, P.P_MC] == 40_000.0
+    # The same products: round-off only.
     assert vp[0, P.P_PRELOAD_S] * 4 == pytest.approx(PARAMS.mc * PARAMS.g, rel=1e-15)
     assert vp[0, P.P_PRELOAD_P] * 8 == pytest.approx((PARAMS.mc + 2 * PARAMS.mb) * PARAMS.g, rel=1e-15)
     assert vp[0, P.P_CPZ] == 196e3 and vp[0, P.P_CSX] == 2450e3 and vp[0, P.P_LH] == 2.7
