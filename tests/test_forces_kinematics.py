@@ -26,7 +26,10 @@ from taichi_wr import types
 from taichi_wr.forces import forces_at_pose
 from taichi_wr.geometry import solve_static
 from taichi_wr.layout import GRID_PIVOT_Q, GRID_PIVOT_Z
-from taichi_wr.types import MOT_NCOL, MOT_SPEED, MOT_SPIN, RAIL_ROLL_RATE, RAIL_STATE_NCOL, RAIL_VY, RAIL_VZ, W_MX, W_MY, W_MZ
+from taichi_wr.types import (
+    MOT_CURVATURE, MOT_NCOL, MOT_SPEED, MOT_SPIN, RAIL_ROLL_RATE, RAIL_STATE_NCOL, RAIL_VY, RAIL_VZ,
+    W_MX, W_MY, W_MZ,
+)
 
 from geometry_cases import manchester_model
 
@@ -93,3 +96,33 @@ def test_rail_roll_rate_is_the_rigid_velocity_about_the_pivot(backend):
         assert abs(_c1(a, k, types.C_CREEP_Y)) > 1e-4  # the roll rate does move the rail sideways here
         for col in (types.C_FORCE_X, types.C_FORCE_Y, types.C_FORCE_Z):
             assert _c1(a, k, col) == pytest.approx(_c1(b, k, col), rel=1e-9, abs=1e-6), col
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_creepages_on_a_curve_with_a_lateral_offset(backend):
+    """A wheelset at y = 4 mm (rolled as the static solve gives) on a curve of radius 300 m: the
+    track frame yaws at V kappa, the wheelset centre moves at V (1 - kappa y) (it is nearer the
+    curve centre), so the wheel material at the contact point moves at v_c + omega x (p - c) with
+    omega = Omega (0, cos roll, sin roll) + V kappa e_z; xi_x = that velocity's x / V (t1 = x at
+    zero yaw) and the spin (omega . n) / V with n = (0, -sin d, cos d)."""
+    model = manchester_model(600)
+    y, kappa = 0.004, 1.0 / 300.0
+    st = solve_static(model, np.array([y]), 0.0)
+    pose = np.array([[y, st.dz[0] - 5e-5, st.roll[0], 0.0]])
+    motion = np.zeros((1, MOT_NCOL))
+    motion[0, MOT_SPEED] = V
+    motion[0, MOT_SPIN] = V / model.layout.r0_mean
+    motion[0, MOT_CURVATURE] = kappa
+    res = forces_at_pose(model, pose, motion, np.zeros((1, 2, RAIL_STATE_NCOL)), backend=backend)
+    roll, spin = pose[0, 2], motion[0, MOT_SPIN]
+    omega = spin * np.array([0.0, np.cos(roll), np.sin(roll)]) + np.array([0.0, 0.0, V * kappa])
+    centre = np.array([0.0, y, pose[0, 1] + model.layout.r0_mean])
+    for k in range(2):
+        assert res.n_contacts[0, k] >= 1
+        arm = np.array([_c1(res, k, c) for c in (types.C_X, types.C_Y, types.C_Z)]) - centre
+        v_point = np.array([V * (1.0 - kappa * y), 0.0, 0.0]) + np.cross(omega, arm)
+        delta = _c1(res, k, types.C_ANGLE)
+        normal = np.array([0.0, -np.sin(delta), np.cos(delta)])
+        assert _c1(res, k, types.C_CREEP_X) == pytest.approx(v_point[0] / V, rel=0, abs=1e-12)
+        assert _c1(res, k, types.C_SPIN) == pytest.approx(omega @ normal / V, rel=0, abs=1e-12)
+    # the curve's terms are not negligible here: V kappa b0 / V = 2.5e-3, 2 kappa y = 2.7e-5 >> 1e-12

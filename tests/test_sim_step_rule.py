@@ -46,7 +46,8 @@ def _moving_start(sim):
 
 def _assert_bitwise(got, ref, name):
     if _runtime.current_arch() == "cuda":  # FMA contraction: a few ulp (see test_integrators)
-        np.testing.assert_allclose(got, ref, rtol=0, atol=1e-12 * max(np.abs(ref).max(), 1e-300), err_msg=name)
+        scale = max(np.abs(ref).max(), 1e-300)
+        np.testing.assert_allclose(got, ref, rtol=0, atol=1e-12 * scale, err_msg=name)
     else:
         np.testing.assert_array_equal(got, ref, err_msg=name)
 
@@ -60,7 +61,8 @@ def test_step_rule_is_zhai_with_the_euler_taylor_start(sim):
     for n in range(4):
         sim.launch(1)
         a_now = sim.qdd.to_numpy()  # the accelerations this step evaluated at (x, v)
-        x_ref, v_ref = zhai_step(x, v, a_now, a_prev, dt, psi=sim.options.psi, phi=sim.options.phi, first=(n == 0))
+        psi, phi = sim.options.psi, sim.options.phi
+        x_ref, v_ref = zhai_step(x, v, a_now, a_prev, dt, psi=psi, phi=phi, first=(n == 0))
         x, v = sim.q.to_numpy(), sim.qd.to_numpy()
         _assert_bitwise(x, x_ref, f"q after step {n + 1}")
         _assert_bitwise(v, v_ref, f"qd after step {n + 1}")
