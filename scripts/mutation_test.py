@@ -64,6 +64,9 @@ NEW_TESTS = (
     "tests/test_readers_values.py",
     "tests/test_cli_values.py",
     "tests/test_forces_kinematics.py",
+    "tests/test_sim_step_rule.py",
+    "tests/test_track_support_closed_forms.py",
+    "tests/test_irregularities_closed_forms.py",
 )
 
 T_GEOM = ["tests/test_criteria_thresholds.py", "tests/test_geometry.py"]
@@ -74,14 +77,14 @@ T_CON = ["tests/test_conicity_branches.py", "tests/test_conicity.py"]
 T_READ = ["tests/test_readers_values.py", "tests/test_profiles.py"]
 T_FORCES = ["tests/test_forces_kinematics.py", "tests/test_forces.py"]
 T_VEH = ["tests/test_vehicle.py"]
-T_TRACK = ["tests/test_track_flexible.py"]
+T_TRACK = ["tests/test_track_support_closed_forms.py", "tests/test_track_flexible.py"]
 T_ZHAI = ["tests/test_integrators.py"]
 # The fused loop: the step-rule tests first (cheap), then the time-loop tests that see a wrong
 # right-hand side, distance or derailment rule (test_sim.py, selected: each mutant recompiles
 # kernel_simulate, and the CLI scene runs would add minutes without seeing more).
 T_STEP = ["tests/test_sim_step_rule.py", "tests/test_sim.py"]
 K_STEP = ["-k", "step_rule or accelerations_match or derailment or klingel or pure_rolling or balance"]
-T_IRR = ["tests/test_irregularities.py"]
+T_IRR = ["tests/test_irregularities_closed_forms.py", "tests/test_irregularities.py"]
 T_ASSESS = ["tests/test_assess.py"]
 
 
@@ -311,14 +314,12 @@ MUTANTS = [
       (TR, "mx_s = (-(sigma * b * pads[..., 1]) - pads[..., 2]", "mx_s = ((sigma * b * pads[..., 1]) - pads[..., 2]"),
       (TK, "mx_s += -(sigma * b * fz[r]) - mx[r]", "mx_s += (sigma * b * fz[r]) - mx[r]")),
     # --- forces at a pose (more; both backends) --------------------------------------------------
-    m("forces_curve_speed", "forces: wheelset centre speed V (1 + kappa y) on a curve", T_FORCES + T_STEP,
+    m("forces_curve_speed", "forces: wheelset centre speed V (1 + kappa y) on a curve", T_FORCES,
       (FR, "np.stack([speed * (1.0 - kappa * y),", "np.stack([speed * (1.0 + kappa * y),"),
-      (FK, "vec3(speed * (1.0 - kappa * y),", "vec3(speed * (1.0 + kappa * y),"),
-      extra=["-k", "not scene_runs and not fused and not batch and not two_runs and not dt_halving"]),
-    m("forces_curve_yaw_rate", "forces: the frame's yaw rate V kappa left out of omega", T_FORCES + T_STEP,
+      (FK, "vec3(speed * (1.0 - kappa * y),", "vec3(speed * (1.0 + kappa * y),")),
+    m("forces_curve_yaw_rate", "forces: the frame's yaw rate V kappa left out of omega", T_FORCES,
       (FR, "omega[:, 2] += speed * kappa + motion[:, MOT_YAW_RATE]", "omega[:, 2] += motion[:, MOT_YAW_RATE]"),
-      (FK, "omega[2] += speed * kappa + motion[MOT_YAW_RATE]", "omega[2] += motion[MOT_YAW_RATE]"),
-      extra=["-k", "not scene_runs and not fused and not batch and not two_runs and not dt_halving"]),
+      (FK, "omega[2] += speed * kappa + motion[MOT_YAW_RATE]", "omega[2] += motion[MOT_YAW_RATE]")),
     m("forces_spin_moment", "forces: the contacts' spin moments left out of the wheel moment", T_FORCES,
       (FR, 'moment = np.cross(arm, mech["force_track"]) + mech["moment_track"]', 'moment = np.cross(arm, mech["force_track"])'),
       (FK, "wheel_m += arm.cross(res.force_track) + res.moment_track", "wheel_m += arm.cross(res.force_track)")),
