@@ -6,12 +6,14 @@ never the working tree itself) is unpacked into a temporary copy; each mutant is
 the selected tests run there (``PYTHONPATH`` = the copy, ``-x -q -p no:cacheprovider``), and the
 file is restored. A mutant is *killed* when the tests fail (or time out), *survived* when they pass.
 
-Not part of CI (tens of minutes on 2 cores). Usage::
+Not part of CI (about an hour on 2 cores: split the list over a few processes, each with its own
+``--work``, for a faster wall time). Usage::
 
     python scripts/mutation_test.py                  # all mutants, report + JSON
     python scripts/mutation_test.py --list
     python scripts/mutation_test.py --only eq18_doubled,she_coefficient
     python scripts/mutation_test.py --without-new    # the suite before issue 15's tests (baseline)
+    python scripts/mutation_test.py --only A,B --no-baseline --work /tmp/mut_b   # a parallel share
 
 The last run's score is in docs/validation.md ("Mutation testing"). A geometry mutant edits the
 Taichi kernel and the NumPy reference together: a bug both backends share, which the
