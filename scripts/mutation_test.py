@@ -339,7 +339,7 @@ MUTANTS = [
       (IR, "np.stack([a + 0.5 * g, v + 0.5 * c, a - 0.5 * g, v - 0.5 * c], axis=-1)", "np.stack([a + g, v + 0.5 * c, a - g, v - 0.5 * c], axis=-1)"),
       (IR, "zl - zr, yl - yr], axis=-1)", "zl - zr, 0.5 * (yl - yr)], axis=-1)")),
     m("irr_fade_derivative", "irregularities: fade-in ramp derivative without the 1/2", T_IRR,
-      (IR, "dramp = np.where(u < 1.0, 0.5 * math.pi / config.fade_in_m", "dramp = np.where(u < 1.0, math.pi / config.fade_in_m")),
+      (IR, "dramp = np.where(inside, 0.5 * math.pi / config.fade_in_m", "dramp = np.where(inside, math.pi / config.fade_in_m")),
     m("irr_interpolation", "irregularities: table interpolation weights swapped", T_IRR,
       (IR, "return data[w, i] * (1.0 - f) + data[w, i + 1] * f, s", "return data[w, i] * f + data[w, i + 1] * (1.0 - f), s")),
     # --- assessment (EN 14363 style) -------------------------------------------------------------
