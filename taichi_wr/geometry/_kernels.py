@@ -869,7 +869,8 @@ def side_minimum_window(cm: ti.template(), w: ti.template(), rf: ti.template(), 
     best_q = 0.0
     first = -1
     last = -1
-    full = lo == 0 and hi == n - 1
+    # Margins only for a full scan that sets up a window (at-pose calls from Python pass skin 0).
+    full = skin > 0.0 and lo == 0 and hi == n - 1
     floor = (1.0 - WINDOW_BOUND_SHARE) * skin
     nv = ti.cast(cm.grid[p, k, GRID_N], ti.i32)
     # Margins of the points before the first in-skin point and after the last one. The window's
