@@ -75,7 +75,9 @@ def main(argv=None) -> int:
         track_rows(args)
         return 0
     _runtime.init("cpu", offline_cache_dir=str(ROOT / ".ti_cache"))
-    over = [f"simulation.distance_m={args.distance}"]
+    # The rigid-track rows (issue 7's figures); the scene's own track (flexible since issue 8) has
+    # its rows in track_rows.
+    over = [f"simulation.distance_m={args.distance}", "simulation.track=rigid"]
     rows = []
     if not args.skip_full:
         variants = [("multi-point, window", False, None), ("single-point, window", True, None),
@@ -102,7 +104,8 @@ def main(argv=None) -> int:
         return 0
     print("\nfleet scaling (multi-point, window):")
     for w in (int(x) for x in args.fleet.split(",")):
-        r = timed_run(args.scene, [f"simulation.distance_m={args.fleet_distance}"], single=False, worlds=w)
+        r = timed_run(args.scene, [f"simulation.distance_m={args.fleet_distance}", "simulation.track=rigid"], single=False,
+                      worlds=w)
         vps = r["sim_time"] * w / r["wall"]
         print(f"  W = {w:3d}: {r['wall']:7.2f} s wall for {r['sim_time']:.3f} s each -> {vps:7.2f} vehicle-seconds per wall second",
               flush=True)
