@@ -14,7 +14,13 @@ import traceback
 from pathlib import Path
 
 from taichi_wr import __version__
-from taichi_wr.errors import ConfigError, TaichiWRError
+from taichi_wr.errors import ConfigError, OutputError, RunInterrupted, TaichiWRError
+
+#: Exit statuses (docs/failure_modes.md): 0 done; 1 internal error (a bug); 2 bad input; 3 the
+#: job ran but is incomplete (a world stopped on a non-finite state; sweep cases lost with their
+#: worker), everything finished is saved; 4 a result file could not be written (a full disk);
+#: 130 interrupted (Ctrl-C).
+EXIT_INPUT, EXIT_STOPPED, EXIT_OUTPUT, EXIT_INTERRUPTED = 2, 3, 4, 130
 
 
 def _add_profile_options(p: argparse.ArgumentParser) -> None:
@@ -197,13 +203,24 @@ def cmd_run(args, out) -> int:
 
         single = True if args.single_point else None
         summary = run_dynamics(scene, out_dir=out_dir, single_point=single, progress=not args.quiet,
-                               recording=recording)
+                               recording=recording, stop_on_interrupt=True)
         print_dynamics(summary, out)
         messages = stop_messages(summary)
         for line in messages:
             print(f"taichi-wr: error: {line}", file=sys.stderr)
+        for line in summary.get("output_errors", []):
+            print(f"taichi-wr: error: {line}", file=sys.stderr)
+        stopped = summary.get("interrupted")
+        if stopped:
+            saved = f"; results up to then saved in {out_dir}" if "summary" in summary.get("files", {}) else ""
+            print(f"taichi-wr: interrupted at t = {stopped['time_s']:.4f} s, s = {stopped['distance_m']:.3f} m after "
+                  f"{stopped['steps']} steps{saved}", file=sys.stderr)
+        if summary.get("output_errors"):
+            return EXIT_OUTPUT  # a result file could not be written (the recording, on a full disk)
+        if stopped:
+            return EXIT_INTERRUPTED
         if messages:
-            return 3  # the run stopped on a non-finite state; the results up to it are written
+            return EXIT_STOPPED  # the run stopped on a non-finite state; the results up to it are written
     elif args.single_point:
         raise ConfigError("--single-point: only for dynamics scenes (static scenes: -o contact.single_point=true)")
     elif scene.job.kind == "geometry":
@@ -235,6 +252,11 @@ def cmd_sweep(args, out) -> int:
         summary["files"]["heatmap"] = str(plot_heatmap(summary["table"], metric, x, y, path,
                                                        title=f"{summary['name']}: {metric}"))
     print_summary(summary, out)
+    if summary.get("lost"):
+        print(f"taichi-wr: error: {len(summary['lost'])} of {summary['cases']} cases did not finish (worker process "
+              f"died); the {summary['rows']} finished ones are saved in {args.out}; re-run the same command to retry "
+              "the others", file=sys.stderr)
+        return EXIT_STOPPED
     return 0
 
 
@@ -431,12 +453,18 @@ def _main(argv) -> int:
         return int(exc.code or 0)
     try:
         return args.func(args, sys.stdout)
+    except OutputError as exc:  # a full disk: the message names the file and what was kept
+        print(f"taichi-wr: error: {exc}", file=sys.stderr)
+        return EXIT_OUTPUT
     except TaichiWRError as exc:
         print(f"taichi-wr: error: {exc}", file=sys.stderr)
-        return 2
+        return EXIT_INPUT
+    except RunInterrupted as exc:  # says where it stopped and what was saved
+        print(f"\ntaichi-wr: interrupted: {exc}", file=sys.stderr)
+        return EXIT_INTERRUPTED
     except KeyboardInterrupt:
-        print("taichi-wr: interrupted", file=sys.stderr)
-        return 130
+        print("\ntaichi-wr: interrupted (nothing of this run was written)", file=sys.stderr)
+        return EXIT_INTERRUPTED
     except Exception as exc:  # a bug, not bad input: say so in one line; the trace on request
         if os.environ.get("TAICHI_WR_DEBUG"):
             traceback.print_exc()

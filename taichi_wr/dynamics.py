@@ -10,15 +10,19 @@ track, multi- and single-point side by side); returns the summary the CLI prints
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 import math
+import signal
+import sys
+import threading
 import time
 from pathlib import Path
 
 import numpy as np
 
-from taichi_wr.errors import ConfigError, did_you_mean
+from taichi_wr.errors import ConfigError, OutputError, did_you_mean
 from taichi_wr.mechanics import ContactParameters
 from taichi_wr.scene import Scene
 
@@ -162,12 +166,45 @@ def assessment_inputs(scene: Scene, simulation, q0) -> dict:
     }
 
 
+@contextlib.contextmanager
+def interrupt_after_launch(enabled: bool = True):
+    """Yield ``stop()`` for :meth:`Simulation.run`: after a first Ctrl-C (SIGINT) it is true, so the
+    run ends after the kernel launch in progress and everything up to there is written; a second
+    Ctrl-C raises KeyboardInterrupt at once (nothing more is written). Only in the main thread
+    (signal handlers live there); elsewhere, or where not ``enabled``, ``stop()`` is always false."""
+    if not enabled or threading.current_thread() is not threading.main_thread():
+        yield lambda: False
+        return
+    hits = []
+
+    def handler(signum, frame):
+        if hits:
+            raise KeyboardInterrupt
+        hits.append(signum)
+        print("\ntaichi-wr: interrupt: stopping after this kernel launch and saving the results so far "
+              "(Ctrl-C again to abort without saving)", file=sys.stderr, flush=True)
+
+    previous = signal.signal(signal.SIGINT, handler)
+    try:
+        yield lambda: bool(hits)
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
 def run_dynamics(scene: Scene, *, out_dir=None, single_point: bool | None = None, progress: bool = True,
-                 write: bool = True, recording=None) -> dict:
+                 write: bool = True, recording=None, stop_on_interrupt: bool = False) -> dict:
     """Run a dynamics scene; write its outputs into ``out_dir`` (default the scene's); return the summary.
 
     recording: where the rerun recording goes (:class:`taichi_wr.viewer.run_log.RecordingOptions`);
     None: the scene's ``[viewer]`` (``out_dir/run.rrd`` by default, none when ``write`` is false).
+    stop_on_interrupt: a Ctrl-C ends the run after the launch in progress and writes everything
+    up to there (the summary's ``interrupted``; the CLI), instead of raising KeyboardInterrupt.
+
+    The outputs are written under temporary names and renamed into place together when all are
+    written (:class:`taichi_wr._writing.OutputSet`): a full disk raises OutputError naming the file
+    and leaves the folder as it was. A recording that could not be written (rerun's file writer
+    stopped) is removed and reported in the summary's ``output_errors``; the other outputs are
+    still written.
     """
     from taichi_wr.sim import outputs  # noqa: PLC0415
     from taichi_wr.vehicle import static_wheel_loads  # noqa: PLC0415
@@ -195,13 +232,23 @@ def run_dynamics(scene: Scene, *, out_dir=None, single_point: bool | None = None
             bar.update(max(round(done, 1) - bar.n, 0.0))
 
     ok = False
+    rrd = None
+    output_errors = []
     try:
-        result = simulation.run(progress=report, on_launch=session.on_launch if session else None)
+        with interrupt_after_launch(stop_on_interrupt) as stop:
+            result = simulation.run(progress=report, on_launch=session.on_launch if session else None, stop=stop)
         ok = True
     finally:
         if bar is not None:
             bar.close()
-        rrd = session.finish(ok) if session is not None else None
+        if session is not None:
+            try:
+                # renamed to run.rrd together with the other outputs (below), not before them
+                rrd = session.finish(ok, commit=not write)
+            except OutputError as exc:
+                if not ok:
+                    raise
+                output_errors.append(str(exc))  # the recording is lost; the results may still fit
     q0 = np.atleast_2d(static_wheel_loads(simulation.vp))[0] / 2.0
     runs = {}
     for w, single in enumerate(methods):
@@ -249,43 +296,71 @@ def run_dynamics(scene: Scene, *, out_dir=None, single_point: bool | None = None
             "events": [e for e in result.events() if e["world"] == w],
             **outputs.summary_metrics(runs[label]),
         }
+    if result.interrupted:
+        from taichi_wr.sim import layout as L  # noqa: PLC0415
+
+        row = result.world[0]
+        summary["interrupted"] = {"time_s": float(row[L.WORLD_TIME]), "distance_m": float(row[L.WORLD_DISTANCE]),
+                                  "steps": int(row[L.WORLD_STEPS])}
     if session is not None:
         summary["rerun"] = {"decimation": recording.decimation, "roots": session.roots,
                             "rows": [lg.rows_emitted for lg in session.loggers]}
+    if output_errors:
+        summary["output_errors"] = output_errors
     if write:
         try:
             out.mkdir(parents=True, exist_ok=True)
         except OSError as exc:  # a name too long, no permission, a file in the way
             raise ConfigError(f"{out}: cannot create the output folder ({exc.strerror or exc})") from None
-        files = {}
-        if rrd is not None:
-            files["rerun"] = str(rrd)
-        meta = {"summary": {k: summary[k] for k in ("name", "method", "speed_kmh", "dt_s")}}
-        for w, single in enumerate(methods):
-            name = "timeseries.parquet" if w == 0 else "timeseries_single_point.parquet"
-            files[METHOD_LABELS[single]] = str(outputs.write_parquet_atomic(runs[METHOD_LABELS[single]], out / name, meta))
-        title = f"{scene.job.name}: {scene.simulation.speed_kmh:g} km/h, R = {scene.route.radius_m:g} m ({scene.route.direction})"
-        if scene.output.plot:
-            files["normal_forces_png"] = str(outputs.plot_run(runs, out / "normal_forces.png", what="normal_force", title=title))
-            files["contact_positions_png"] = str(outputs.plot_run(runs, out / "contact_positions.png", what="position", title=title))
-            files["wheelset_motion_png"] = str(outputs.plot_motion(runs, out / "wheelset_motion.png", title=title))
-            if series:
-                from taichi_wr.assess import plot_assessment  # noqa: PLC0415
+        from taichi_wr._writing import staged_outputs  # noqa: PLC0415
 
-                files["assessment_png"] = str(plot_assessment(summary["assessment"], series, out / "assessment.png",
-                                                              title=title))
-            if simulation.irregularity.source != "none":
-                from taichi_wr.track.irregularities import plot_irregularity  # noqa: PLC0415
-
-                files["irregularity_png"] = str(plot_irregularity(simulation.irregularity, out / "irregularity.png",
-                                                                  scene.irregularities, title=scene.job.name))
-        summary["files"] = files
-        path = out / "summary.json"
-        tmp = path.with_suffix(".json.tmp")
-        tmp.write_text(json.dumps(summary, indent=2, default=float))
-        tmp.replace(path)
-        summary["files"]["summary"] = str(path)
+        with staged_outputs(out) as staged:
+            summary["files"] = _write_dynamics_outputs(staged, scene, simulation, methods, runs, summary, series, out, rrd)
+        summary["files"]["summary"] = str(out / "summary.json")
     return summary
+
+
+def _write_dynamics_outputs(staged, scene, simulation, methods, runs, summary, series, out, rrd) -> dict:
+    """Write every output file of a run into ``staged`` (temporary names); the summary last. Returns
+    {label: final path}."""
+    from taichi_wr.sim import outputs  # noqa: PLC0415
+
+    files = {}
+    if rrd is not None:
+        staged.adopt(rrd, out / rrd.name.removesuffix(".partial"))
+        files["rerun"] = str(out / rrd.name.removesuffix(".partial"))
+    meta = {"summary": {k: summary[k] for k in ("name", "method", "speed_kmh", "dt_s")}}
+    for w, single in enumerate(methods):
+        name = "timeseries.parquet" if w == 0 else "timeseries_single_point.parquet"
+        with staged.file(out / name) as tmp:
+            outputs.write_parquet(runs[METHOD_LABELS[single]], tmp, meta)
+        files[METHOD_LABELS[single]] = str(out / name)
+    title = f"{scene.job.name}: {scene.simulation.speed_kmh:g} km/h, R = {scene.route.radius_m:g} m ({scene.route.direction})"
+    if scene.output.plot:
+        plots = [("normal_forces_png", "normal_forces.png",
+                  lambda p: outputs.plot_run(runs, p, what="normal_force", title=title)),
+                 ("contact_positions_png", "contact_positions.png",
+                  lambda p: outputs.plot_run(runs, p, what="position", title=title)),
+                 ("wheelset_motion_png", "wheelset_motion.png", lambda p: outputs.plot_motion(runs, p, title=title))]
+        if series:
+            from taichi_wr.assess import plot_assessment  # noqa: PLC0415
+
+            plots.append(("assessment_png", "assessment.png",
+                          lambda p: plot_assessment(summary["assessment"], series, p, title=title)))
+        if simulation.irregularity.source != "none":
+            from taichi_wr.track.irregularities import plot_irregularity  # noqa: PLC0415
+
+            plots.append(("irregularity_png", "irregularity.png",
+                          lambda p: plot_irregularity(simulation.irregularity, p, scene.irregularities,
+                                                      title=scene.job.name)))
+        for key, name, draw in plots:
+            with staged.file(out / name) as tmp:
+                draw(tmp)
+            files[key] = str(out / name)
+    summary["files"] = files
+    with staged.file(out / "summary.json") as tmp:
+        tmp.write_text(json.dumps(summary, indent=2, default=float))
+    return files
 
 
 def run_assessment(columns: dict, summary: dict, series: dict | None = None) -> dict:

@@ -1,7 +1,8 @@
 """Exceptions with messages a user can act on.
 
 Every error that reaches the command line is one of these; the CLI prints ``str(exc)`` as one
-line (``taichi-wr: error: ...``) and exits with status 2, never with a traceback.
+line (``taichi-wr: error: ...``) and exits with status 2 (4 for an :class:`OutputError`), never
+with a traceback (docs/failure_modes.md lists the exit statuses).
 """
 
 from __future__ import annotations
@@ -28,6 +29,30 @@ class ProfileError(TaichiWRError, ValueError):
 
 class SolverError(TaichiWRError, RuntimeError):
     """A numerical procedure that could not do its job (e.g. no bracket for the roll iteration)."""
+
+
+class OutputError(TaichiWRError, OSError):
+    """A result file that could not be written (a full disk or quota, no permission). The message
+    names the file; ``.path`` is it and ``.errno`` the system's error number (None if unknown).
+
+    Raised by :mod:`taichi_wr._writing` after it removed its temporary file: the file of that name,
+    if there was one, is unchanged. An ``OSError`` too, so code that catches those still does."""
+
+    def __init__(self, path: object, reason: str, errno: int | None = None):
+        self.path = str(path)
+        self.reason = reason
+        super().__init__(f"{self.path}: cannot write ({reason})")
+        self.message = f"{self.path}: cannot write ({reason})"
+        self.errno = errno
+        self.filename = self.path
+
+    def __str__(self) -> str:  # OSError's would be "[Errno N] None: 'path'" once errno is set
+        return self.message
+
+
+class RunInterrupted(KeyboardInterrupt):
+    """A run or sweep stopped by Ctrl-C (SIGINT); the message says where it stopped and what was
+    saved. A KeyboardInterrupt, so code that catches those still does."""
 
 
 def did_you_mean(name: object, choices) -> str:

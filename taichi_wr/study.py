@@ -183,6 +183,15 @@ def print_table(rows: list[dict], columns: list[str], out) -> None:
         print("  ".join(v.rjust(w) for v, w in zip(row, widths)), file=out)
 
 
+def _stage(staged, fn, path) -> Path:
+    """Write ``path`` by ``fn(temporary path)`` into the run's staged outputs (taichi_wr._writing:
+    renamed into place with the others when all are written; a full disk: OutputError, nothing written)."""
+    path = Path(path)
+    with staged.file(path) as tmp:
+        fn(tmp)
+    return path
+
+
 def _safe_write(fn, path: Path):
     try:
         return fn(path)
@@ -222,13 +231,27 @@ def run_geometry(scene: Scene, *, csv_path=None, plot_path=None, out_dir=None, p
         _safe_write(lambda p: p.mkdir(parents=True, exist_ok=True), out_dir)
         csv_path = csv_path or (out_dir / "contacts.csv" if scene.output.csv else None)
         plot_path = plot_path or (out_dir / "contact_positions.png" if scene.output.plot else None)
+    from taichi_wr._writing import staged_outputs  # noqa: PLC0415
+
+    with staged_outputs(out_dir or Path(csv_path or plot_path or ".").parent) as staged:
+        summary = _write_geometry_outputs(staged, scene, res, rows, model, options, y, written, csv_path, plot_path,
+                                          out_dir)
+    summary["result"] = res
+    return summary
+
+
+def _write_geometry_outputs(staged, scene, res, rows, model, options, y, written, csv_path, plot_path, out_dir) -> dict:
+    from taichi_wr import plotting  # noqa: PLC0415 - matplotlib only when plotting
+
     if csv_path:
-        written["csv"] = str(_safe_write(res.write_csv, Path(csv_path)))
+        written["csv"] = str(_stage(staged, res.write_csv, csv_path))
     if plot_path:
-        written["plot"] = str(_safe_write(lambda p: plotting.plot_contact_positions(p, res, title=scene.job.name), Path(plot_path)))
+        written["plot"] = str(_stage(staged, lambda p: plotting.plot_contact_positions(p, res, title=scene.job.name),
+                                     plot_path))
         if out_dir is not None:
             dr_png = out_dir / "delta_r.png"
-            written["delta_r_plot"] = str(_safe_write(lambda p: plotting.plot_delta_r(p, res, title=scene.job.name), dr_png))
+            written["delta_r_plot"] = str(_stage(staged, lambda p: plotting.plot_delta_r(p, res, title=scene.job.name),
+                                                 dr_png))
     summary = {
         "job": "geometry",
         "name": scene.job.name,
@@ -242,8 +265,7 @@ def run_geometry(scene: Scene, *, csv_path=None, plot_path=None, out_dir=None, p
     }
     if out_dir is not None:
         written["summary"] = str(out_dir / "summary.json")
-        _safe_write(lambda p: p.write_text(json.dumps(summary, indent=2) + "\n"), out_dir / "summary.json")
-    summary["result"] = res
+        _stage(staged, lambda p: p.write_text(json.dumps(summary, indent=2) + "\n"), out_dir / "summary.json")
     return summary
 
 
@@ -295,7 +317,7 @@ def run_conicity(scene: Scene, *, csv_path=None, plot_path=None, delta_r_csv=Non
     check_plot_path(plot_path)
     if scene.conicity.e_mm < 0:
         raise ConfigError(f"[conicity] e_mm = {scene.conicity.e_mm!r}: expected > 0 mm (0 = the taping lines)")
-    from taichi_wr.conicity import equivalent_conicity, max_amplitude_m, plot_conicity, write_conicity_csv  # noqa: PLC0415
+    from taichi_wr.conicity import equivalent_conicity, max_amplitude_m  # noqa: PLC0415
 
     model, layout = build_model(scene)
     parse_range(scene.conicity.amplitudes_mm, "[conicity] amplitudes_mm")  # check before solving
@@ -322,8 +344,22 @@ def run_conicity(scene: Scene, *, csv_path=None, plot_path=None, delta_r_csv=Non
         csv_path = csv_path or (out_dir / "conicity.csv" if scene.output.csv else None)
         delta_r_csv = delta_r_csv or (out_dir / "delta_r.csv" if scene.output.csv else None)
         plot_path = plot_path or (out_dir / "conicity.png" if scene.output.plot else None)
+    from taichi_wr._writing import staged_outputs  # noqa: PLC0415
+
+    with staged_outputs(out_dir or Path(csv_path or delta_r_csv or plot_path or ".").parent) as staged:
+        summary = _write_conicity_outputs(staged, scene, con, y, dr, res, kept, dropped, a_max, e, written, csv_path,
+                                          delta_r_csv, plot_path, out_dir)
+    summary["result"] = con
+    summary["delta_r"] = (y, dr)
+    return summary
+
+
+def _write_conicity_outputs(staged, scene, con, y, dr, res, kept, dropped, a_max, e, written, csv_path, delta_r_csv,
+                            plot_path, out_dir) -> dict:
+    from taichi_wr.conicity import plot_conicity, write_conicity_csv  # noqa: PLC0415
+
     if csv_path:
-        written["csv"] = str(_safe_write(lambda p: write_conicity_csv(p, con), Path(csv_path)))
+        written["csv"] = str(_stage(staged, lambda p: write_conicity_csv(p, con), csv_path))
     if delta_r_csv:
         def write_dr(p):
             p.parent.mkdir(parents=True, exist_ok=True)
@@ -333,9 +369,9 @@ def run_conicity(scene: Scene, *, csv_path=None, plot_path=None, delta_r_csv=Non
                 for yy, d, r in zip(y, dr, res.roll):
                     w.writerow([f"{yy * 1e3:.6f}", f"{d * 1e3:.9f}", f"{r:.9e}"])
             return p
-        written["delta_r_csv"] = str(_safe_write(write_dr, Path(delta_r_csv)))
+        written["delta_r_csv"] = str(_stage(staged, write_dr, delta_r_csv))
     if plot_path:
-        written["plot"] = str(_safe_write(lambda p: plot_conicity(p, y, dr, con, title=scene.job.name), Path(plot_path)))
+        written["plot"] = str(_stage(staged, lambda p: plot_conicity(p, y, dr, con, title=scene.job.name), plot_path))
     rows = []
     for a_mm in (1.0, 2.0, 3.0, 4.0, 5.0, 6.0):
         i = np.flatnonzero(np.isclose(con.amplitudes_m * 1e3, a_mm))
@@ -346,7 +382,5 @@ def run_conicity(scene: Scene, *, csv_path=None, plot_path=None, delta_r_csv=Non
                "max_amplitude_mm": a_max * 1e3, "e_mm": e * 1e3, "table": rows, "files": written}
     if out_dir is not None:
         written["summary"] = str(out_dir / "summary.json")
-        _safe_write(lambda p: p.write_text(json.dumps(summary, indent=2) + "\n"), out_dir / "summary.json")
-    summary["result"] = con
-    summary["delta_r"] = (y, dr)
+        _stage(staged, lambda p: p.write_text(json.dumps(summary, indent=2) + "\n"), out_dir / "summary.json")
     return summary

@@ -21,8 +21,6 @@ Time-series columns (a contract read by taichi_wr.assess and other tools; one ro
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -104,28 +102,26 @@ def summary_metrics(cols: dict[str, np.ndarray]) -> dict:
     return {"wheels": wheels, "axles": axles}
 
 
-def write_parquet_atomic(cols: dict[str, np.ndarray], path: Path, metadata: dict | None = None) -> Path:
-    """Write the columns as one Parquet file, atomically (temporary file in the same folder, then rename)."""
+def write_parquet(cols: dict[str, np.ndarray], path: Path, metadata: dict | None = None) -> Path:
+    """Write the columns as one Parquet file at ``path`` (not atomic: see :func:`write_parquet_atomic`)."""
     import pyarrow as pa  # noqa: PLC0415 - only the dynamics job needs it
     import pyarrow.parquet as pq  # noqa: PLC0415
 
     table = pa.table({k: np.ascontiguousarray(v) for k, v in cols.items()})
     if metadata:
         table = table.replace_schema_metadata({k: json.dumps(v) for k, v in metadata.items()})
+    pq.write_table(table, str(path), compression="zstd")
+    return Path(path)
+
+
+def write_parquet_atomic(cols: dict[str, np.ndarray], path: Path, metadata: dict | None = None) -> Path:
+    """Write the columns as one Parquet file, atomically (temporary file in the same folder, fsync,
+    rename; taichi_wr._writing); an OutputError naming ``path`` where the disk is full."""
+    from taichi_wr._writing import atomic_output  # noqa: PLC0415
+
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".parquet", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            pq.write_table(table, fh, compression="zstd")
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    with atomic_output(path) as tmp:
+        write_parquet(cols, tmp, metadata)
     return path
 
 

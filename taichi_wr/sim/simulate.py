@@ -110,6 +110,8 @@ class SimulationResult:
         wall_time_s: wall time of the stepping (launches and copies), compile time excluded.
         compile_time_s: wall time of a zero-step launch before the run (compile or offline-cache load).
         launches: kernel launches made.
+        interrupted: the run was stopped early by ``stop`` (Ctrl-C in the CLI): the log and the
+            world records end at the last whole launch.
     """
 
     log: np.ndarray
@@ -118,6 +120,7 @@ class SimulationResult:
     compile_time_s: float
     launches: int
     options: SimulationOptions = field(repr=False, default=None)
+    interrupted: bool = False
 
     @property
     def status(self) -> np.ndarray:
@@ -562,12 +565,13 @@ class Simulation:
         running = (world[:, L.WORLD_STATUS] == int(Status.OK)) & (world[:, L.WORLD_DISTANCE] < world[:, L.WORLD_END])
         return not bool(running.any())
 
-    def run(self, *, progress=None, on_launch=None) -> SimulationResult:
+    def run(self, *, progress=None, on_launch=None, stop=None) -> SimulationResult:
         """Step until every world has finished; ``progress(distance_done_m, distance_total_m)`` is
         called after each launch (the CLI's progress bar), and ``on_launch(log, world)`` with the
         launch's log rows (W, rows, LOG_NCOL) and world record (W, WORLD_NCOL), the host copies
         the launch made anyway (the timeline logger, ``taichi_wr.viewer.run_log``; its time counts
-        in ``wall_time_s``)."""
+        in ``wall_time_s``). ``stop()``, asked after each launch, ends the run early where it is
+        true (the result's ``interrupted``; the CLI's Ctrl-C)."""
         o = self.options
         logs = []
         t_compile = time.perf_counter()
@@ -583,7 +587,12 @@ class Simulation:
             if progress is not None:
                 done = self._world_host[:, L.WORLD_DISTANCE].min() - self.start
                 progress(min(done, self.distance), self.distance)
+            if stop is not None and not self.finished() and stop():
+                interrupted = True
+                break
+        else:
+            interrupted = False
         wall = time.perf_counter() - t0
         log = np.concatenate(logs, axis=1) if logs else np.zeros((self.n_worlds, 0, L.LOG_NCOL))
         return SimulationResult(log=log, world=self._world_host.copy(), wall_time_s=wall, compile_time_s=compile_time,
-                                launches=launches, options=o)
+                                launches=launches, options=o, interrupted=interrupted)

@@ -53,8 +53,12 @@ def print_summary(summary: dict, out, max_rows: int = 40) -> None:
     for r in table.select(["case_index", "status", "error"]).to_pylist():
         if r["status"] == "failed":
             print(f"case {r['case_index']} failed: {r['error']}", file=out)
-    if summary["chunks_lost"]:
-        print(f"{summary['chunks_lost']} chunks did not finish: re-run the same command to retry them", file=out)
+    lost = summary.get("lost") or []
+    for c in lost:
+        print(f"case {c['case_index']} did not finish ({c['error']}): not recorded", file=out)
+    if lost:
+        print(f"{len(lost)} of {summary['cases']} cases did not finish (their worker process died): re-run the same "
+              "command to retry them; the others are complete", file=out)
     for key, value in summary["files"].items():
         print(f"{key}: {value}", file=out)
 
@@ -105,8 +109,12 @@ def plot_heatmap(table, metric: str, x: str, y: str, path, *, title: str = "") -
     fig.colorbar(im, ax=ax, label=metric)
     ax.set_title(title or metric, fontsize=10)
     fig.tight_layout()
+    from taichi_wr._writing import atomic_output  # noqa: PLC0415
+
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    try:
+        with atomic_output(path) as tmp:  # the format from the suffix, which the temporary name keeps
+            fig.savefig(tmp, dpi=110)
+    finally:
+        plt.close(fig)
     return path

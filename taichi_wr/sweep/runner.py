@@ -17,17 +17,17 @@ chunk, which Dask runs again elsewhere.
 
 from __future__ import annotations
 
+import collections
 import contextlib
 import hashlib
 import json
 import os
 import socket
 import sys
-import tempfile
 import time
 from pathlib import Path
 
-from taichi_wr.errors import ConfigError
+from taichi_wr.errors import ConfigError, OutputError, RunInterrupted
 from taichi_wr.sweep.batch import DYNAMICS_METRICS, GEOMETRY_METRICS
 from taichi_wr.sweep.cases import Case, batch_key, case_scene, expand_cases, scene_hash, split_chunks
 
@@ -97,35 +97,21 @@ class SweepLock:
 # -- files -----------------------------------------------------------------------------------------
 
 def _atomic_bytes(path: Path, data: bytes) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
-        raise
+    from taichi_wr._writing import atomic_output  # noqa: PLC0415
+
+    with atomic_output(path) as tmp:
+        tmp.write_bytes(data)
 
 
 def _atomic_table(table, path: Path) -> None:
+    """A Parquet file written under a temporary name, fsynced and renamed (taichi_wr._writing): a
+    full disk raises OutputError naming ``path`` and leaves no partial file."""
     import pyarrow.parquet as pq  # noqa: PLC0415
 
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".parquet", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            pq.write_table(table, fh, compression="zstd")
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
-        raise
+    from taichi_wr._writing import atomic_output  # noqa: PLC0415
+
+    with atomic_output(path) as tmp:
+        pq.write_table(table, str(tmp), compression="zstd")
 
 
 def _param_types(cases: list[Case]) -> dict[str, str]:
@@ -251,7 +237,23 @@ def _inline(tasks):
         yield task, run_chunk(task), None
 
 
+def _split(task: dict) -> list[dict]:
+    """The cases of a chunk that did not finish, each as a chunk of its own."""
+    return [{**task, "chunk_id": _chunk_id_of([c]), "cases": [c], "split_from": task["chunk_id"]}
+            for c in task["cases"]]
+
+
 def _dask(tasks, address, arch):
+    """Run the chunks on a Dask cluster; yield (task, result, None) per finished chunk and
+    (task, None, exception) per chunk that did not finish.
+
+    At most one chunk per worker thread is in flight, so a worker that dies (a crash, the nanny
+    killing it over its memory limit) takes only the chunk it was running with it: Dask runs that
+    chunk again on another worker until it has killed ``distributed.scheduler.allowed-failures``
+    + 1 workers (default 3 + 1), then reports KilledWorker. Such a chunk (or one whose task raised,
+    after Dask's one retry) is split into its cases, each run once more on its own, so that only
+    the case that kills its worker is lost (yielded with its exception, not recorded: a re-run
+    tries it again)."""
     try:
         from distributed import Client, as_completed  # noqa: PLC0415
     except ImportError:
@@ -267,20 +269,46 @@ def _dask(tasks, address, arch):
             client.register_plugin(_Plugin(arch))
         except Exception:  # noqa: BLE001 - a plugin is an optimisation; run_chunk starts Taichi itself
             pass
-        by_key = {}
-        futures = []
-        for task in tasks:
-            fut = client.submit(run_chunk, task, key=f"taichi-wr-chunk-{task['chunk_id']}", pure=False, retries=1)
-            by_key[fut.key] = task
-            futures.append(fut)
-        for fut in as_completed(futures):
-            task = by_key[fut.key]
+        queue = collections.deque(tasks)
+        in_flight: dict = {}
+        running = as_completed()
+
+        def fill():
+            slots = max(1, sum(client.nthreads().values()))
+            while queue and len(in_flight) < slots:
+                task = queue.popleft()
+                fut = client.submit(run_chunk, task, key=f"taichi-wr-chunk-{task['chunk_id']}", pure=False,
+                                    retries=1)
+                in_flight[fut.key] = (task, fut)
+                running.add(fut)
+
+        fill()
+        while in_flight:
+            fut = next(running)
+            task, _fut = in_flight.pop(fut.key)
             try:
-                yield task, fut.result(), None
+                result = fut.result()
             except Exception as exc:  # noqa: BLE001 - infrastructure (KilledWorker...): not recorded, re-run retries
-                yield task, None, exc
+                fut.release()
+                if len(task["cases"]) > 1:
+                    queue.extendleft(reversed(_split(task)))
+                    yield task, None, _Split(exc)
+                else:
+                    yield task, None, exc
+            else:
+                fut.release()
+                yield task, result, None
+            fill()
     finally:
         client.close()
+
+
+class _Split(Exception):
+    """A chunk that did not finish and was split into single cases (its exception is ``cause``)."""
+
+    def __init__(self, cause: BaseException):
+        super().__init__(str(cause))
+        self.cause = cause
 
 
 def _plugin_class():
@@ -308,8 +336,12 @@ def _load(scene_path, overrides):
 
 
 def _chunk_id(chunk: list[Case]) -> str:
-    h = hashlib.sha256(",".join(c.case_id for c in chunk).encode()).hexdigest()[:12]
-    return f"{chunk[0].index:06d}-{h}"
+    return _chunk_id_of([{"index": c.index, "case_id": c.case_id} for c in chunk])
+
+
+def _chunk_id_of(cases: list[dict]) -> str:
+    h = hashlib.sha256(",".join(c["case_id"] for c in cases).encode()).hexdigest()[:12]
+    return f"{cases[0]['index']:06d}-{h}"
 
 
 def run_sweep(scene_path, out_dir, *, overrides=(), workers: int | None = None, scheduler: str | None = None,
@@ -361,7 +393,7 @@ def run_sweep(scene_path, out_dir, *, overrides=(), workers: int | None = None, 
         runnable = [c for c in pending if not c.error]
         keys = {c.case_id: batch_key(case_scene(data, c.params, path, str(scene_path))) for c in runnable}
         chunks = split_chunks(runnable, keys, size)
-        stats = {"chunks_run": 0, "chunks_lost": 0, "compiles": 0, "workers": set()}
+        stats = {"chunks_run": 0, "chunks_lost": 0, "chunks_split": 0, "compiles": 0, "workers": set()}
         bar = None
         if progress:
             from tqdm import tqdm  # noqa: PLC0415
@@ -369,24 +401,33 @@ def run_sweep(scene_path, out_dir, *, overrides=(), workers: int | None = None, 
             bar = tqdm(total=len(cases), initial=len(cases) - len(pending), unit="case", desc=base.job.name,
                        file=log, smoothing=0.1)
 
-        def commit(chunk_cases, result):
-            cid = _chunk_id(chunk_cases)
-            for case_id, cols in result.get("timeseries", {}).items():
-                from taichi_wr.sim.outputs import write_parquet_atomic  # noqa: PLC0415
+        written = {"chunks": 0, "cases": 0}
 
-                c = by_id[case_id]
-                write_parquet_atomic(cols, out / "timeseries" / f"case-{c.index:06d}-{c.case_id}.parquet",
-                                     {"case": {"index": c.index, "case_id": c.case_id, "params": c.params}})
-            _atomic_table(_rows_table(result["rows"], by_id, schema, ptypes), out / "cases" / f"chunk-{cid}.parquet")
+        def commit(chunk_id, case_ids, result):
+            try:
+                for case_id, cols in result.get("timeseries", {}).items():
+                    from taichi_wr.sim.outputs import write_parquet_atomic  # noqa: PLC0415
+
+                    c = by_id[case_id]
+                    write_parquet_atomic(cols, out / "timeseries" / f"case-{c.index:06d}-{c.case_id}.parquet",
+                                         {"case": {"index": c.index, "case_id": c.case_id, "params": c.params}})
+                _atomic_table(_rows_table(result["rows"], by_id, schema, ptypes), out / "cases" / f"chunk-{chunk_id}.parquet")
+            except OutputError as exc:
+                done_now = len(cases) - len(pending) + written["cases"]
+                raise OutputError(exc.path, f"{exc.reason}; the sweep stopped there. The {done_now} cases in "
+                                  f"{out / 'cases'} before it are complete (its chunk was not written); free space "
+                                  "and re-run the same command to finish", exc.errno) from None
+            written["chunks"] += 1
+            written["cases"] += len(case_ids)
             if bar is not None:
-                bar.update(len(chunk_cases))
+                bar.update(len(case_ids))
 
         if broken:
-            commit(broken, {"rows": [_broken_row(c, kind) for c in broken]})
+            commit(_chunk_id(broken), [c.case_id for c in broken], {"rows": [_broken_row(c, kind) for c in broken]})
         tasks = [{"chunk_id": _chunk_id(ch), "kind": kind, "arch": base.job.arch, "data": data, "path": path,
                   "timeseries": want_series,
                   "cases": [{"index": c.index, "case_id": c.case_id, "params": c.params} for c in ch]} for ch in chunks]
-        chunk_of = {t["chunk_id"]: ch for t, ch in zip(tasks, chunks)}
+        lost: list[dict] = []
         cluster = local_cluster(workers) if workers is not None else contextlib.nullcontext()
         try:
             with cluster as cl:
@@ -396,28 +437,49 @@ def run_sweep(scene_path, out_dir, *, overrides=(), workers: int | None = None, 
                     runs = _dask(tasks, scheduler, base.job.arch)
                 else:
                     runs = _inline(tasks)
-                for task, result, exc in runs:
-                    if exc is not None:
-                        stats["chunks_lost"] += 1
-                        print(f"taichi-wr: warning: chunk {task['chunk_id']} did not finish ({type(exc).__name__}: "
-                              f"{exc}); re-run the same command to retry it", file=log)
-                        continue
-                    commit(chunk_of[task["chunk_id"]], result)
-                    stats["chunks_run"] += 1
-                    stats["compiles"] = max(stats["compiles"], result["compiles"])
-                    stats["workers"].add(result["pid"])
+                with contextlib.closing(runs):
+                    for task, result, exc in runs:
+                        if isinstance(exc, _Split):
+                            stats["chunks_split"] += 1
+                            print(f"taichi-wr: warning: chunk {task['chunk_id']} (cases "
+                                  f"{_case_range(task)}) did not finish ({_exc_text(exc.cause)}); running its "
+                                  f"{len(task['cases'])} cases one by one", file=log)
+                            continue
+                        if exc is not None:
+                            stats["chunks_lost"] += 1
+                            for c in task["cases"]:
+                                lost.append({"case_index": c["index"], "case_id": c["case_id"], "params": c["params"],
+                                             "error": _exc_text(exc)})
+                            print(f"taichi-wr: warning: case(s) {_case_range(task)} did not finish ({_exc_text(exc)}); "
+                                  "not recorded: re-run the same command to retry", file=log)
+                            continue
+                        commit(task["chunk_id"], [c["case_id"] for c in task["cases"]], result)
+                        stats["chunks_run"] += 1
+                        stats["compiles"] = max(stats["compiles"], result["compiles"])
+                        stats["workers"].add(result["pid"])
+        except KeyboardInterrupt:
+            done_now = len(cases) - len(pending) + written["cases"]
+            raise RunInterrupted(f"{done_now} of {len(cases)} cases are done in {out / 'cases'} (each finished chunk "
+                                 "is complete; the chunks in flight were not written); re-run the same command to "
+                                 "finish") from None
         finally:
             if bar is not None:
                 bar.close()
         table = read_results(out)
-        _atomic_table(table, out / "results.parquet")
+        try:
+            _atomic_table(table, out / "results.parquet")
+        except OutputError as exc:
+            raise OutputError(exc.path, f"{exc.reason}; every case is in the complete chunk files of {out / 'cases'} "
+                              "(taichi_wr.sweep.read_results); free space and re-run the same command to write it",
+                              exc.errno) from None
     wall = time.perf_counter() - t0
-    ran = sum(len(chunk_of[t["chunk_id"]]) for t in tasks) if tasks else 0
+    ran = written["cases"]
     statuses = table.column("status").to_pylist() if table.num_rows else []
     summary = {
         "name": base.job.name, "kind": kind, "cases": len(cases), "done_before": len(cases) - len(pending),
         "ran": ran, "rows": table.num_rows, "failed": statuses.count("failed"),
-        "chunks_run": stats["chunks_run"], "chunks_lost": stats["chunks_lost"], "chunk_size": size,
+        "chunks_run": stats["chunks_run"], "chunks_lost": stats["chunks_lost"], "chunks_split": stats["chunks_split"],
+        "lost": lost, "chunk_size": size,
         "wall_time_s": wall, "cases_per_s": ran / wall if wall > 0 and ran else None,
         "compiled_kernels_per_process": stats["compiles"], "processes": len(stats["workers"]),
         "worker_pids": sorted(stats["workers"]),
@@ -426,6 +488,15 @@ def run_sweep(scene_path, out_dir, *, overrides=(), workers: int | None = None, 
                   "manifest": str(manifest_path)},
     }
     return summary
+
+
+def _case_range(task: dict) -> str:
+    idx = [c["index"] for c in task["cases"]]
+    return str(idx[0]) if len(idx) == 1 else f"{idx[0]}..{idx[-1]}"
+
+
+def _exc_text(exc: BaseException) -> str:
+    return f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}"
 
 
 def base_sweep_chunk(data: dict) -> int:

@@ -279,14 +279,55 @@ class RecordingFile:
         self.rec = open_recording(self.partial, spawn=options.spawn, connect=options.connect,
                                   application_id=application_id, recording_id=recording_id, blueprint=blueprint)
 
-    def finish(self, ok: bool = True) -> Path | None:
-        """End the stream (writes the footer); rename the file into place where ``ok``."""
-        self.rec.flush()
-        self.rec.disconnect()
-        if self.partial is not None and ok:
+    def finish(self, ok: bool = True, *, commit: bool = True) -> Path | None:
+        """End the stream (writes the footer). Where ``ok``: rename the file into place and return
+        its path (``commit``), or return the complete ``.partial`` for the caller to rename together
+        with its other outputs (:class:`taichi_wr._writing.OutputSet`). None where not ``ok`` (a
+        crashed run): its ``.partial`` stays, readable up to the last batch sent.
+
+        Raises :class:`~taichi_wr.errors.OutputError` naming the .rrd where its file could not be
+        written completely (a full disk: rerun's file writer stops; or the footer is missing). The
+        incomplete ``.partial`` is then removed: it would hold the space the run's results need."""
+        error = None
+        try:
+            self.rec.flush()
+        except RuntimeError as exc:  # rerun's file writer stopped ("File-writer thread shut down prematurely")
+            error = exc
+        try:
+            self.rec.disconnect()
+        except RuntimeError as exc:
+            error = error or exc
+        if self.partial is None or not ok:  # not ok: a crashed run's .partial stays, readable up to its last batch
+            return None
+        if error is None:
+            error = _missing_footer(self.partial)
+        if error is not None:
+            from taichi_wr._writing import free_space_note  # noqa: PLC0415
+            from taichi_wr.errors import OutputError  # noqa: PLC0415
+
+            if self.partial.exists():
+                self.partial.unlink()
+            raise OutputError(self.path, f"rerun's file writer stopped: {error}{free_space_note(self.path)}; the "
+                              "incomplete recording was removed (a full disk? rerun's log line above says why)") from None
+        if commit:
             os.replace(self.partial, self.path)
             return self.path
-        return None
+        return self.partial
+
+
+def _missing_footer(path: Path):
+    """None where the .rrd ends with its footer (written when the stream ends), else the reason."""
+    import warnings  # noqa: PLC0415
+
+    from rerun.chunk import RrdReader  # noqa: PLC0415 - rerun is imported already (the stream)
+
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # the no-footer RerunWarning: reported as the error below
+            RrdReader(str(path)).store()
+    except RuntimeError as exc:
+        return RuntimeError(f"the recording has no footer ({str(exc).splitlines()[0]})")
+    return None
 
 
 class RunSession:
@@ -316,6 +357,7 @@ class RunSession:
     def on_launch(self, log, world) -> None:
         self.recorder.on_launch(log, world)
 
-    def finish(self, ok: bool = True) -> Path | None:
+    def finish(self, ok: bool = True, *, commit: bool = True) -> Path | None:
+        """Close the loggers and end the stream (:meth:`RecordingFile.finish`)."""
         self.recorder.close()
-        return self.file.finish(ok)
+        return self.file.finish(ok, commit=commit)
