@@ -148,8 +148,15 @@ def event_text(world_row: np.ndarray) -> tuple[str, str]:
     ws = int(world_row[L.WORLD_EVENT_WHEELSET])
     side = int(world_row[L.WORLD_EVENT_SIDE])
     where = f"wheelset{ws + 1} {L.SIDE_LABELS[side]}: " if ws >= 0 and side >= 0 else ""
-    level = "CRITICAL" if st == Status.NON_FINITE else "ERROR"
-    return f"{where}{st.text} ({st.label}); the world stopped", level
+    if st == Status.NON_FINITE:  # name the quantity, as the CLI's error line does
+        from taichi_wr.sim.simulate import non_finite_quantity  # noqa: PLC0415 - only on this path
+
+        q = non_finite_quantity(int(world_row[L.WORLD_EVENT_QUANTITY]))
+        if ws < 0 and q["body"].startswith("wheelset"):
+            ws = int(q["body"][len("wheelset"):])
+        body = f"wheelset {ws + 1}" if ws >= 0 else q["body"]  # 1-based, as the entity paths
+        return f"{st.text}: {q['quantity']} of {body} ({st.label}); the world stopped", "CRITICAL"
+    return f"{where}{st.text} ({st.label}); the world stopped", "ERROR"
 
 
 class RunRecorder:
@@ -270,6 +277,7 @@ class RecordingFile:
         self.options = options
         self.path = Path(options.path) if options.path is not None else None
         self.partial = None
+        self.failed: BaseException | None = None  # what stopped rerun's writer, where something did
         if self.path is not None:
             try:
                 self.path.parent.mkdir(parents=True, exist_ok=True)
@@ -288,7 +296,7 @@ class RecordingFile:
         Raises :class:`~taichi_wr.errors.OutputError` naming the .rrd where its file could not be
         written completely (a full disk: rerun's file writer stops; or the footer is missing). The
         incomplete ``.partial`` is then removed: it would hold the space the run's results need."""
-        error = None
+        error = self.failed
         try:
             self.rec.flush()
         except RuntimeError as exc:  # rerun's file writer stopped ("File-writer thread shut down prematurely")
@@ -359,5 +367,8 @@ class RunSession:
 
     def finish(self, ok: bool = True, *, commit: bool = True) -> Path | None:
         """Close the loggers and end the stream (:meth:`RecordingFile.finish`)."""
-        self.recorder.close()
+        try:
+            self.recorder.close()
+        except RuntimeError as exc:  # the loggers' last flush: rerun's file writer stopped (a full disk)
+            self.file.failed = exc
         return self.file.finish(ok, commit=commit)
