@@ -23,7 +23,8 @@ from pathlib import Path
 
 from taichi_wr.errors import ConfigError, OutputError, TaichiWRError
 
-__all__ = ["TMP_PREFIX", "OutputSet", "atomic_output", "free_space_note", "output_error", "staged_outputs"]
+__all__ = ["MIN_FREE_BYTES", "TMP_PREFIX", "OutputSet", "atomic_output", "check_free_space", "free_space_note",
+           "output_error", "staged_outputs"]
 
 #: Prefix of the temporary files (dot files: pyarrow datasets and the sweep's chunk glob skip them).
 TMP_PREFIX = ".tmp-"
@@ -48,6 +49,27 @@ def output_error(path, exc: BaseException) -> TaichiWRError:
     if code in _FULL:
         text += free_space_note(path) + ": the disk or quota is full"
     return OutputError(path, text, code)
+
+
+#: A run or sweep does not start with less than this free in its output folder: it could not
+#: write its results, and rerun (0.46) can hang for good when its file writer fails on the
+#: recording's first bytes (seen on a full 64 kB tmpfs; a later failure only makes its flush raise).
+MIN_FREE_BYTES = 1 << 20
+
+
+def check_free_space(folder, what: str) -> None:
+    """OutputError naming ``what`` (the file or folder to be written) where the file system of
+    ``folder`` (or of its nearest existing parent) has less than MIN_FREE_BYTES free."""
+    place = Path(folder).absolute()
+    while not place.exists() and place.parent != place:
+        place = place.parent
+    try:
+        free = shutil.disk_usage(place).free
+    except OSError:
+        return  # cannot tell: the writes themselves will say
+    if free < MIN_FREE_BYTES:
+        raise OutputError(what, f"only {free / 1e6:.2f} MB free there (at least {MIN_FREE_BYTES / 1e6:.1f} MB "
+                          "needed to start): the disk or quota is full; nothing was run", _errno.ENOSPC)
 
 
 def free_space_note(path) -> str:

@@ -213,6 +213,10 @@ def run_dynamics(scene: Scene, *, out_dir=None, single_point: bool | None = None
     out = Path(out_dir) if out_dir else scene.output_dir()
     if recording is None:
         recording = recording_options(scene, out if write else None)
+    if write:
+        from taichi_wr._writing import check_free_space  # noqa: PLC0415
+
+        check_free_space(out, out)  # a full disk: say so now, not after the run
     t_setup = time.perf_counter()
     simulation, methods = build_simulation(scene, single_point=single_point)
     session = None

@@ -206,6 +206,22 @@ def test_full_disk_in_a_geometry_run_leaves_no_partial_csv(tmp_path, capsys, mon
     assert not csv_path.exists() and not _tmp_files(tmp_path)
 
 
+def test_a_disk_full_before_the_start_is_said_before_anything_runs(tmp_path, capsys, monkeypatch):
+    """Less than MIN_FREE_BYTES free in the output folder: run and sweep stop at once (exit 4),
+    naming the folder; nothing is written (rerun may hang where its first write fails)."""
+    monkeypatch.setattr(_writing, "MIN_FREE_BYTES", 1 << 62)  # more than any disk has free
+    out = tmp_path / "out"
+    code, _o, err = _run(capsys, out)
+    assert code == 4, err
+    (line,) = _errors(err)
+    assert line.startswith(f"taichi-wr: error: {out}: cannot write (only ") and "nothing was run" in line, line
+    assert not out.exists()
+    scene = _geometry_scene(tmp_path)
+    code = main(["sweep", str(scene), "--out", str(out), "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 4 and f"{out}: cannot write (only " in err and not out.exists(), err
+
+
 # --------------------------------------------------------------------------------------------------
 # Ctrl-C in `taichi-wr run`
 

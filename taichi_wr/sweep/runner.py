@@ -366,6 +366,9 @@ def run_sweep(scene_path, out_dir, *, overrides=(), workers: int | None = None, 
     if not (isinstance(size, int) and size >= 1):
         raise ConfigError(f"--chunk-size: expected a positive number of cases, got {size!r}")
     out = Path(out_dir)
+    from taichi_wr._writing import check_free_space  # noqa: PLC0415
+
+    check_free_space(out, out)  # a full disk: say so now, not after the first chunk
     (out / "cases").mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     with SweepLock(out):

@@ -284,6 +284,9 @@ class RecordingFile:
             except OSError as exc:
                 raise ConfigError(f"{self.path.parent}: cannot write ({exc.strerror or exc})") from None
             self.partial = self.path.with_name(self.path.name + ".partial")
+            from taichi_wr._writing import check_free_space  # noqa: PLC0415
+
+            check_free_space(self.path.parent, self.path)  # rerun may hang where its first write fails
         self.rec = open_recording(self.partial, spawn=options.spawn, connect=options.connect,
                                   application_id=application_id, recording_id=recording_id, blueprint=blueprint)
 
