@@ -94,6 +94,13 @@ def _sync(path) -> None:
 def _temp_beside(path: Path) -> Path:
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
+        try:
+            name_max = os.pathconf(path.parent, "PC_NAME_MAX")
+        except (OSError, ValueError, AttributeError):  # not POSIX, or not told
+            name_max = 255
+        if len(os.fsencode(path.name)) > name_max:  # the rename would fail, after the writing
+            raise ConfigError(f"{path}: cannot write (File name too long: {len(os.fsencode(path.name))} bytes, the "
+                              f"file system takes {name_max})")
         fd, tmp = tempfile.mkstemp(prefix=TMP_PREFIX, suffix=path.suffix, dir=path.parent)
         os.close(fd)
     except OSError as exc:
@@ -169,8 +176,8 @@ class OutputSet:
         for i, (tmp, path, _owned) in enumerate(self._staged):
             try:
                 os.replace(tmp, path)  # a rename: needs no space, fails only on a broken folder
-            except OSError as exc:
-                self._staged = self._staged[i + 1:]
+            except OSError as exc:  # the ones before are in place; this one and the rest are removed
+                self._staged = self._staged[i:]
                 self.abort()
                 raise output_error(path, exc) from None
         self._staged = []

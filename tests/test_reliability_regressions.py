@@ -145,10 +145,15 @@ def test_300_character_file_names(tmp_path, capsys):
     for argv in (["run", str(long.with_suffix(".toml"))],
                  ["geometry", "--wheel", str(long.with_suffix(".prw")), "--rail", str(PROFILES / "MBench_UIC60_v3.prr")],
                  ["geometry", "--wheel", str(S1002), "--rail", str(PROFILES / "MBench_UIC60_v3.prr"), "--y", "0:1:1",
-                  "--n-points", "200", "--csv", str(long.with_suffix(".csv")), "--quiet"]):
+                  "--n-points", "200", "--csv", str(long.with_suffix(".csv")), "--quiet"],
+                 # the same with a rail cant the rail takes, so that the CSV's name is what fails
+                 ["geometry", "--wheel", str(S1002), "--rail", str(PROFILES / "MBench_UIC60_v3.prr"), "--rail-cant",
+                  "file", "--y", "0:1:1", "--n-points", "200", "--csv", str(long.with_suffix(".csv")), "--quiet"]):
         code = main(argv)
         err = capsys.readouterr().err
         assert code == 2 and "internal error" not in err and len(err.strip().splitlines()) == 1, err
+    assert "File name too long" in err  # the last case: the CSV's name
+    assert not list(tmp_path.glob(".tmp-*"))  # no temporary file left behind
 
 
 def test_decimal_comma_is_not_read_as_two_columns(tmp_path):
