@@ -148,8 +148,15 @@ def event_text(world_row: np.ndarray) -> tuple[str, str]:
     ws = int(world_row[L.WORLD_EVENT_WHEELSET])
     side = int(world_row[L.WORLD_EVENT_SIDE])
     where = f"wheelset{ws + 1} {L.SIDE_LABELS[side]}: " if ws >= 0 and side >= 0 else ""
-    level = "CRITICAL" if st == Status.NON_FINITE else "ERROR"
-    return f"{where}{st.text} ({st.label}); the world stopped", level
+    if st == Status.NON_FINITE:  # name the quantity, as the CLI's error line does
+        from taichi_wr.sim.simulate import non_finite_quantity  # noqa: PLC0415 - only on this path
+
+        q = non_finite_quantity(int(world_row[L.WORLD_EVENT_QUANTITY]))
+        if ws < 0 and q["body"].startswith("wheelset"):
+            ws = int(q["body"][len("wheelset"):])
+        body = f"wheelset {ws + 1}" if ws >= 0 else q["body"]  # 1-based, as the entity paths
+        return f"{st.text}: {q['quantity']} of {body} ({st.label}); the world stopped", "CRITICAL"
+    return f"{where}{st.text} ({st.label}); the world stopped", "ERROR"
 
 
 class RunRecorder:
@@ -270,23 +277,68 @@ class RecordingFile:
         self.options = options
         self.path = Path(options.path) if options.path is not None else None
         self.partial = None
+        self.failed: BaseException | None = None  # what stopped rerun's writer, where something did
         if self.path is not None:
             try:
                 self.path.parent.mkdir(parents=True, exist_ok=True)
             except OSError as exc:
                 raise ConfigError(f"{self.path.parent}: cannot write ({exc.strerror or exc})") from None
             self.partial = self.path.with_name(self.path.name + ".partial")
+            from taichi_wr._writing import check_free_space  # noqa: PLC0415
+
+            check_free_space(self.path.parent, self.path)  # rerun may hang where its first write fails
         self.rec = open_recording(self.partial, spawn=options.spawn, connect=options.connect,
                                   application_id=application_id, recording_id=recording_id, blueprint=blueprint)
 
-    def finish(self, ok: bool = True) -> Path | None:
-        """End the stream (writes the footer); rename the file into place where ``ok``."""
-        self.rec.flush()
-        self.rec.disconnect()
-        if self.partial is not None and ok:
+    def finish(self, ok: bool = True, *, commit: bool = True) -> Path | None:
+        """End the stream (writes the footer). Where ``ok``: rename the file into place and return
+        its path (``commit``), or return the complete ``.partial`` for the caller to rename together
+        with its other outputs (:class:`taichi_wr._writing.OutputSet`). None where not ``ok`` (a
+        crashed run): its ``.partial`` stays, readable up to the last batch sent.
+
+        Raises :class:`~taichi_wr.errors.OutputError` naming the .rrd where its file could not be
+        written completely (a full disk: rerun's file writer stops; or the footer is missing). The
+        incomplete ``.partial`` is then removed: it would hold the space the run's results need."""
+        error = self.failed
+        try:
+            self.rec.flush()
+        except RuntimeError as exc:  # rerun's file writer stopped ("File-writer thread shut down prematurely")
+            error = exc
+        try:
+            self.rec.disconnect()
+        except RuntimeError as exc:
+            error = error or exc
+        if self.partial is None or not ok:  # not ok: a crashed run's .partial stays, readable up to its last batch
+            return None
+        if error is None:
+            error = _missing_footer(self.partial)
+        if error is not None:
+            from taichi_wr._writing import free_space_note  # noqa: PLC0415
+            from taichi_wr.errors import OutputError  # noqa: PLC0415
+
+            if self.partial.exists():
+                self.partial.unlink()
+            raise OutputError(self.path, f"rerun's file writer stopped: {error}{free_space_note(self.path)}; the "
+                              "incomplete recording was removed (a full disk? rerun's log line above says why)") from None
+        if commit:
             os.replace(self.partial, self.path)
             return self.path
-        return None
+        return self.partial
+
+
+def _missing_footer(path: Path):
+    """None where the .rrd ends with its footer (written when the stream ends), else the reason."""
+    import warnings  # noqa: PLC0415
+
+    from rerun.chunk import RrdReader  # noqa: PLC0415 - rerun is imported already (the stream)
+
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # the no-footer RerunWarning: reported as the error below
+            RrdReader(str(path)).store()
+    except RuntimeError as exc:
+        return RuntimeError(f"the recording has no footer ({str(exc).splitlines()[0]})")
+    return None
 
 
 class RunSession:
@@ -316,6 +368,10 @@ class RunSession:
     def on_launch(self, log, world) -> None:
         self.recorder.on_launch(log, world)
 
-    def finish(self, ok: bool = True) -> Path | None:
-        self.recorder.close()
-        return self.file.finish(ok)
+    def finish(self, ok: bool = True, *, commit: bool = True) -> Path | None:
+        """Close the loggers and end the stream (:meth:`RecordingFile.finish`)."""
+        try:
+            self.recorder.close()
+        except RuntimeError as exc:  # the loggers' last flush: rerun's file writer stopped (a full disk)
+            self.file.failed = exc
+        return self.file.finish(ok, commit=commit)
