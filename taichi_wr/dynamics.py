@@ -168,10 +168,11 @@ def assessment_inputs(scene: Scene, simulation, q0) -> dict:
 
 @contextlib.contextmanager
 def interrupt_after_launch(enabled: bool = True):
-    """Yield ``stop()`` for :meth:`Simulation.run`: after a first Ctrl-C (SIGINT) it is true, so the
-    run ends after the kernel launch in progress and everything up to there is written; a second
-    Ctrl-C raises KeyboardInterrupt at once (nothing more is written). Only in the main thread
-    (signal handlers live there); elsewhere, or where not ``enabled``, ``stop()`` is always false."""
+    """Yield ``stop()`` for :meth:`Simulation.run`: after a first Ctrl-C (SIGINT) or SIGTERM (a batch
+    scheduler's time limit, ``kill``) it is true, so the run ends after the kernel launch in progress
+    and everything up to there is written; a second signal raises KeyboardInterrupt at once (nothing
+    more is written). Only in the main thread (signal handlers live there); elsewhere, or where not
+    ``enabled``, ``stop()`` is always false."""
     if not enabled or threading.current_thread() is not threading.main_thread():
         yield lambda: False
         return
@@ -181,14 +182,16 @@ def interrupt_after_launch(enabled: bool = True):
         if hits:
             raise KeyboardInterrupt
         hits.append(signum)
-        print("\ntaichi-wr: interrupt: stopping after this kernel launch and saving the results so far "
+        name = "interrupt" if signum == signal.SIGINT else signal.Signals(signum).name
+        print(f"\ntaichi-wr: {name}: stopping after this kernel launch and saving the results so far "
               "(Ctrl-C again to abort without saving)", file=sys.stderr, flush=True)
 
-    previous = signal.signal(signal.SIGINT, handler)
+    previous = {sig: signal.signal(sig, handler) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
         yield lambda: bool(hits)
     finally:
-        signal.signal(signal.SIGINT, previous)
+        for sig, old_handler in previous.items():
+            signal.signal(sig, old_handler)
 
 
 def run_dynamics(scene: Scene, *, out_dir=None, single_point: bool | None = None, progress: bool = True,

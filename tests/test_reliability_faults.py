@@ -260,9 +260,10 @@ def _env():
     return env
 
 
-def test_sigint_to_a_running_cli_saves_and_says_where(tmp_path):
-    """A real Ctrl-C (SIGINT to the process) once the progress bar moves: exit 130, the message says
-    where it stopped, and the outputs written are valid and end there."""
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_sigint_to_a_running_cli_saves_and_says_where(tmp_path, signum):
+    """A real Ctrl-C (SIGINT to the process), or a scheduler's SIGTERM, once the progress bar moves:
+    exit 130, the message says where it stopped, and the outputs written are valid and end there."""
     out = tmp_path / "out"
     long = [a if a != "simulation.distance_m=1.0" else "simulation.distance_m=200.0" for a in SHORT]
     proc = subprocess.Popen([sys.executable, "-m", "taichi_wr.cli", "run", str(SCENE), *long, "--no-rerun",
@@ -283,7 +284,7 @@ def test_sigint_to_a_running_cli_saves_and_says_where(tmp_path):
     reader.start()
     try:
         assert moving.wait(600), b"".join(err_chunks).decode()[-2000:]
-        proc.send_signal(signal.SIGINT)
+        proc.send_signal(signum)
         proc.wait(300)
     finally:
         if proc.poll() is None:
