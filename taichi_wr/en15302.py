@@ -203,14 +203,51 @@ def find_data_dirs(refdata) -> tuple[Path, Path]:
     )
 
 
-def case_model(case: str, profile_dir, *, n_points: int = 2000):
+def case_model(case: str, profile_dir, *, n_points: int = 2000, **model_options):
+    """The contact model of one Annex E case; ``model_options`` go to :func:`build_contact_model`
+    (``spacing``, ``wheel_smoothing``, ``rail_smoothing``, ``rail_step``)."""
     right, left, d_right, d_left = CASES[case]
     profile_dir = Path(profile_dir)
     wheel = {name: read_xy(profile_dir / f"RUIC519{name}.dat", kind="wheel", z_up=True) for name in {right, left}}
     rail = read_xy(profile_dir / "SUIC519A.dat", kind="rail", z_up=True)
     layout = TrackLayout(gauge=1.435, rail_cant=None, flange_back=1.360, tape_offset=0.070,
                          r0_left=d_left / 2000.0, r0_right=d_right / 2000.0, rail_y0=0.750)
-    return build_contact_model(wheel[left], wheel[right], rail, rail, layout, n_points=n_points)
+    return build_contact_model(wheel[left], wheel[right], rail, rail, layout, n_points=n_points, **model_options)
+
+
+def contact_jump(model, y_from: float, y_to: float, *, side: int = 1, tol: float = 1e-9,
+                 min_jump: float = 1e-3, samples: int = 33) -> float:
+    """Wheelset displacement [m, project convention] where wheel ``side``'s contact jumps.
+
+    Searches from ``y_from`` toward ``y_to`` (either order) for the first displacement at which the
+    C1 contact of wheel ``side`` (0 left, 1 right) moves along the wheel profile by more than
+    ``min_jump`` [m] between neighbouring samples (a tread-to-flange-root jump moves it by tens of
+    mm; the continuous motion on a tread by about the displacement), then narrows that bracket
+    to ``tol``. Roll held at zero, single point: the set-up of :func:`run_case`.
+
+    The EN 15302 y of a right-wheel jump is ``-contact_jump(...)`` (the EN files count y toward
+    the right rail). E3 (wheel H) jumps at EN y = 2.49583 mm, E2 (B) at 2.99893 mm, E4 (I) at
+    1.72511 mm (docs/validation.md, section 5).
+
+    Raises:
+        ConfigError: no jump between ``y_from`` and ``y_to``, or the contact search failed.
+    """
+    if side not in (0, 1):
+        raise ConfigError(f"side: expected 0 (left) or 1 (right), got {side!r}")
+    a, b = float(y_from), float(y_to)
+    options = ContactOptions(single_point=True, roll=0.0)
+    while abs(b - a) > tol:
+        ys = np.linspace(a, b, samples)
+        res = solve_static(model, ys, 0.0, options)
+        if np.any(res.status != 0):
+            raise ConfigError(f"contact_jump: contact search failed: {res.status_summary()}")
+        u = res.c1_field("wheel_u")[:, side]
+        moved = np.flatnonzero(np.abs(np.diff(u)) > min_jump)
+        if moved.size == 0:
+            raise ConfigError(f"contact_jump: no contact jump of more than {min_jump * 1e3:g} mm on wheel {side} "
+                              f"between y = {y_from * 1e3:.4f} and {y_to * 1e3:.4f} mm")
+        a, b = ys[moved[0]], ys[moved[0] + 1]
+    return 0.5 * (a + b)
 
 
 def run_case(case: str, profile_dir, reference_dir, *, y_max=0.0095, y_step=0.00005, zero_roll=True,

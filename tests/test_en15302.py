@@ -9,7 +9,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from taichi_wr.en15302 import CASES, find_data_dirs, read_en15302_reference, run_case
+from taichi_wr.en15302 import CASES, case_model, contact_jump, find_data_dirs, read_en15302_reference, run_case
+from taichi_wr.errors import ConfigError
 
 from conftest import DATA
 
@@ -54,3 +55,59 @@ def test_delta_r_function_matches_the_reference_on_the_tread(results, case):
     # section 5.
     assert np.max(dev) < 1.0e-4
     assert np.median(dev) < 3.0e-5
+
+
+def _independent_jump_en_mm(wheel_file, lo_mm, hi_mm):
+    """EN y [mm] of the tread-to-flange-root jump of a right wheel, recomputed without taichi_wr's
+    geometry: SciPy cubic splines through the files, the vertical gap on a 1 um wheel grid, zero
+    roll, bisection on (tread minimum - flange-root minimum); scripts/en15302_jump_study.py does
+    the same for every treatment of docs/validation.md section 5."""
+    from scipy.interpolate import CubicSpline
+
+    w = np.loadtxt(PROFILE_DIR / wheel_file)
+    r = np.loadtxt(PROFILE_DIR / "SUIC519A.dat")
+    wheel, rail = CubicSpline(w[:, 0], w[:, 1]), CubicSpline(r[:, 0], r[:, 1])
+    yw = np.arange(-40.0, 30.0, 0.001)
+
+    def minima_difference(y):
+        ok = (yw + y >= r[0, 0]) & (yw + y <= r[-1, 0])
+        g = wheel(yw[ok]) - rail(yw[ok] + y)
+        tread = yw[ok] > -5.0
+        return g[tread].min() - g[~tread].min()
+
+    lo, hi = lo_mm, hi_mm
+    assert minima_difference(lo) < 0.0 < minima_difference(hi)
+    while hi - lo > 1e-7:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if minima_difference(mid) < 0.0 else (lo, mid)
+    return 0.5 * (lo + hi)
+
+
+def test_contact_jumps_where_e3_and_e2_cannot_both_meet_the_reference():
+    """E3's failure pinned: our tread-to-flange-root jump of wheel H lies at EN y = 2.49583 mm,
+    4.2 um short of the reference interval (2.5, 2.6], while wheel B's (E2) lies 1.1 um inside
+    its (2.9, 3.0]. B - H = 0.50309 mm > 0.5 mm under every interpolation, discretisation and
+    smoothing of the profiles tried (docs/validation.md section 5), so no common lateral
+    placement (gauge, flange-back distance, rail origin) puts both inside."""
+    jumps = {}
+    for case, wheel_file, lo, hi in (("E3", "RUIC519H.dat", 2.3, 2.7), ("E2", "RUIC519B.dat", 2.8, 3.2),
+                                     ("E4", "RUIC519I.dat", 1.6, 1.9)):
+        model = case_model(case, PROFILE_DIR)
+        # Project y counts to the left: the right wheel (side 1) meets its flange root at project y < 0.
+        ours = -contact_jump(model, -lo * 1e-3, -hi * 1e-3, side=1) * 1e3
+        independent = _independent_jump_en_mm(wheel_file, lo, hi)
+        assert abs(ours - independent) < 2e-5, (case, ours, independent)  # measured < 0.01 um
+        # The left wheel jumps at the mirrored displacement (both wheels of E2-E4 are the same profile).
+        assert abs(-contact_jump(model, lo * 1e-3, hi * 1e-3, side=0) * 1e3 + ours) < 1e-5
+        jumps[case] = ours
+    np.testing.assert_allclose([jumps["E3"], jumps["E2"], jumps["E4"]], [2.49583, 2.99893, 1.72511], atol=2e-5)
+    assert jumps["E3"] < 2.5 and 1.7 < jumps["E4"] <= 1.8 and 2.9 < jumps["E2"] <= 3.0
+    assert jumps["E2"] - jumps["E3"] > 0.5
+
+
+def test_contact_jump_rejects_a_bracket_without_a_jump():
+    model = case_model("E3", PROFILE_DIR)
+    with pytest.raises(ConfigError, match="no contact jump"):
+        contact_jump(model, -1.0e-3, -2.0e-3)
+    with pytest.raises(ConfigError, match="side"):
+        contact_jump(model, -2.3e-3, -2.7e-3, side=2)
