@@ -3,13 +3,17 @@
 
 Usage:
     python scripts/validate_en15302.py --refdata tests/data [--out en15302_results.csv]
-        [--free-roll] [--cases E1,E3] [--arch cpu|cuda]
+        [--free-roll] [--cases E1,E3] [--arch cpu|cuda] [--y-step 0.05]
 
 ``--refdata`` holds ``uic519_en15302_profiles/`` and ``en15302_annexE_benchmark/`` (the project's
 ``tests/data`` also works). Writes ``en15302_results.csv`` with the columns
 ``case,amplitude_mm,conicity,reference,lower,upper`` and prints PASS/FAIL per case (a case passes
 when every amplitude lies inside the Annex F band of the reference table). Exit status 1 if any
 case fails, 2 on bad input.
+
+``--y-step`` is the Delta-r sampling step in mm (default 0.05; EN 15302 asks for at most 0.1). It
+only matters next to a contact jump: at 0.01 mm E3 fails at 2.6 mm alone instead of at 2.5 and
+2.6 mm (docs/validation.md, section 5).
 """
 
 from __future__ import annotations
@@ -32,11 +36,16 @@ def main(argv=None) -> int:
     parser.add_argument("--cases", default=",".join(CASES), help="comma-separated cases (default E1..E9)")
     parser.add_argument("--free-roll", action="store_true", help="let the roll follow eq 6 instead of holding it at 0")
     parser.add_argument("--arch", choices=("cpu", "cuda"), default="cpu")
+    parser.add_argument("--y-step", type=float, default=0.05,
+                        help="Delta-r sampling step [mm] (default 0.05; EN 15302: at most 0.1)")
     args = parser.parse_args(argv)
+    if not (0.0005 <= args.y_step <= 0.1):
+        print(f"validate_en15302: error: --y-step {args.y_step}: expected 0.0005..0.1 mm", file=sys.stderr)
+        return 2
     try:
         _runtime.init(args.arch)
         profile_dir, reference_dir = find_data_dirs(args.refdata)
-        results = [run_case(c.strip(), profile_dir, reference_dir, zero_roll=not args.free_roll)
+        results = [run_case(c.strip(), profile_dir, reference_dir, zero_roll=not args.free_roll, y_step=args.y_step * 1e-3)
                    for c in args.cases.split(",") if c.strip()]
     except TaichiWRError as exc:
         print(f"validate_en15302: error: {exc}", file=sys.stderr)

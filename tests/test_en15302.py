@@ -111,3 +111,26 @@ def test_contact_jump_rejects_a_bracket_without_a_jump():
         contact_jump(model, -1.0e-3, -2.0e-3)
     with pytest.raises(ConfigError, match="side"):
         contact_jump(model, -2.3e-3, -2.7e-3, side=2)
+
+
+def test_e3_at_a_finer_delta_r_step_fails_at_2_6_mm_alone():
+    """Delta-r every 0.01 mm (EN 15302 allows up to 0.1): the jump at 2.49583 mm is then resolved
+    to 0.01 mm and 2.5 mm enters the band; 2.6 mm stays outside, because a jump below 2.5 mm
+    gives tan gamma_e >= 0.115 there at any sampling (upper bound 0.112; docs/validation.md section 5)."""
+    r = run_case("E3", PROFILE_DIR, REFERENCE_DIR, y_step=1.0e-5)
+    outside = ~((r.conicity >= r.lower) & (r.conicity <= r.upper))
+    np.testing.assert_allclose(r.amplitude_mm[outside], [2.6])
+    at = {a: c for a, c in zip(np.round(r.amplitude_mm, 1), r.conicity)}
+    assert 0.112 < at[2.6] < 0.118 and at[2.5] <= 0.037
+
+
+def test_validate_script_rejects_a_y_step_outside_the_standard(tmp_path, capsys):
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "scripts" / "validate_en15302.py"
+    spec = importlib.util.spec_from_file_location("validate_en15302", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    assert module.main(["--refdata", str(DATA), "--out", str(tmp_path / "r.csv"), "--y-step", "0.2"]) == 2
+    assert "--y-step 0.2" in capsys.readouterr().err
