@@ -148,6 +148,7 @@ def concatenate_results(model, parts) -> StaticContactResult:
         valid=cat("valid"),
         distance=cat("distance") if first.distance is not None else None,
         distance_y=cat("distance_y") if first.distance_y is not None else None,
+        resolved=cat("resolved") if first.resolved is not None else None,
     )
     return out
 

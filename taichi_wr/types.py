@@ -82,9 +82,10 @@ _STATUS_TEXT = {
 # Column layouts of the per-pose, per-side and per-contact arrays (shared by the NumPy references
 # and the kernels, so tests compare them array by array).
 
-#: Per-pose outputs of the static solve, last axis of ``pose`` (B, P_NCOL).
-P_ROLL, P_ZC, P_STATUS, P_ITER, P_RESID = range(5)
-P_NCOL = 5
+#: Per-pose outputs of the static solve, last axis of ``pose`` (B, P_NCOL). P_RESOLVED: 1 where the
+#: windowed search failed its global check and the pose was solved again exhaustively.
+P_ROLL, P_ZC, P_STATUS, P_ITER, P_RESID, P_RESOLVED = range(6)
+P_NCOL = 6
 #: Per-side outputs, last axis of ``side`` (B, 2, S_NCOL): contact count, minimum of the distance
 #: function dmin [m] (< 0: the wheel penetrates; BIG: no rail below), overflow flag, slot of C1.
 S_NCONT, S_DMIN, S_OVERFLOW, S_C1 = range(4)
@@ -286,7 +287,7 @@ class DeviceContactModel:
             "grid": model.rail_grid,
             "hertz": np.asarray(table["values"], dtype=np.float64),
             "kalker": np.asarray(KALKER_TABLE, dtype=np.float64),
-            "bounds": window_bounds(model),
+            "bounds": np.concatenate([window_bounds(model), trace_monotonicity(model)], axis=2),
             "slope_near": window_slope_near(model),
             "yaw_sens": window_yaw_sensitivity(model),
         }
@@ -316,6 +317,56 @@ WINDOW_LATERAL_REACH = 2.0e-3
 #: defined (yaw^2 (1 + tan^2 delta) <= 1/2 for the steepest point).
 WINDOW_ROLL_LIMIT = 0.02
 WINDOW_YAW_LIMIT = 0.02
+
+
+#: Roll limit [rad] of the table-range restriction of the static search (trace_monotonicity): the
+#: roll iteration stays within ContactOptions.roll_bracket (default 0.05 rad).
+MONOTONE_ROLL_LIMIT = 0.06
+#: Yaw grid step [rad] of the restriction's check, and the largest yaw checked (the API's limit).
+_MONOTONE_YAW_STEP = 0.0025
+_MONOTONE_YAW_MAX = 0.2
+
+
+def trace_monotonicity(model) -> np.ndarray:
+    """(P, 2, 2) per profile set and side: direction (+1, -1; 0 none) in which the tracing points'
+    lateral offset py (eq 4-5) grows with the wheel-point index, and the yaw limit [rad] up to which
+    it does so at every |roll| <= MONOTONE_ROLL_LIMIT.
+
+    Checked on a grid of 41 rolls and yaws 0, 0.0025, ... rad (py is even in the yaw), requiring
+    every step dir (py_{i+1} - py_i) >= 0.1 |eta_{i+1} - eta_i|; the limit is the last yaw of the
+    grid up to which every yaw passes. py is smooth in roll and yaw, and between grid nodes it
+    moves by far less than that margin, so the order holds for every pose within the limits. Where
+    it holds, the wheel points over the rail table are one index range, which the static search
+    finds by bisection (geometry._kernels.table_range).
+    """
+    from taichi_wr.layout import WHEEL_ETA, WHEEL_R, WHEEL_TAND  # noqa: PLC0415
+
+    n_sets = model.wheel.shape[0]
+    out = np.zeros((n_sets, 2, 2))
+    rolls = np.linspace(-MONOTONE_ROLL_LIMIT, MONOTONE_ROLL_LIMIT, 41)[:, None]
+    for p in range(n_sets):
+        for k in range(2):
+            w = model.wheel[p, k]
+            eta, radius, tand = w[:, WHEEL_ETA], w[:, WHEEL_R], w[:, WHEEL_TAND]
+            need = 0.1 * np.abs(np.diff(eta))
+            direction = 0.0
+            limit = -1.0
+            for j in range(int(round(_MONOTONE_YAW_MAX / _MONOTONE_YAW_STEP)) + 1):
+                yaw = j * _MONOTONE_YAW_STEP
+                lx = -np.cos(rolls) * np.sin(yaw)
+                ly = np.cos(rolls) * np.cos(yaw)
+                lz = np.sin(rolls)
+                s2 = ly * ly + lz * lz
+                arg = np.maximum(s2 - tand * tand * lx * lx, 0.0)
+                py = ly * (eta - radius * tand * lx * lx / s2) + lz * radius * np.sqrt(arg) / s2
+                step = np.diff(py, axis=1)
+                if j == 0:
+                    direction = 1.0 if np.median(step) > 0 else -1.0
+                if not np.all(direction * step >= need):
+                    break
+                limit = yaw
+            out[p, k] = (direction, limit) if limit >= 0.0 else (0.0, 0.0)
+    return out
 
 
 def window_yaw_sensitivity(model) -> np.ndarray:

@@ -34,6 +34,7 @@ from taichi_wr.types import (  # noqa: E402
     P_ITER,
     P_NCOL,
     P_RESID,
+    P_RESOLVED,
     P_ROLL,
     P_STATUS,
     P_ZC,
@@ -73,6 +74,10 @@ def static_penetration(wheel_load_n: float, radius_m: float, tread: str = "worn"
     return coef * radius_m**expo * wheel_load_n ** (2.0 / 3.0)
 
 
+#: ContactOptions.search values.
+SEARCH_MODES = ("windowed", "exhaustive")
+
+
 @dataclass(frozen=True)
 class ContactOptions:
     """Options of the static contact search (SI units).
@@ -90,6 +95,12 @@ class ContactOptions:
         roll: None (default) to find the roll by the iteration of eq 6; a number [rad] prescribes
             it (no iteration; the wheelset is lowered by the mean of the two dmin, so the residual
             |dmin_l - dmin_r| is reported, not driven to zero). Useful for zero-roll conventions.
+        search: "windowed" (default): after the first roll evaluation each wheel's minimum is
+            searched near where the last one was, the contact scan skips rail lookups that cannot
+            change its result and checks that the iteration ended on the global minimum (else the
+            pose is solved again exhaustively); "exhaustive": every wheel point at every roll
+            evaluation. Same contacts; the roll may differ within the eps_t bound
+            (docs/geometry.md, "Windowed search"). Single-point mode always searches exhaustively.
     """
 
     eps_t: float = 1.0e-9
@@ -99,8 +110,11 @@ class ContactOptions:
     roll_bracket: float = 0.05
     max_iter: int = 100
     roll: float | None = None
+    search: str = "windowed"
 
     def __post_init__(self):
+        if self.search not in SEARCH_MODES:
+            raise ConfigError(f"search: expected one of {', '.join(SEARCH_MODES)}, got {self.search!r}")
         positive = {"eps_t": self.eps_t, "roll_bracket": self.roll_bracket}
         for key, value in positive.items():
             if not (math.isfinite(value) and value > 0):

@@ -50,6 +50,7 @@ from taichi_wr.layout import (
 )
 from taichi_wr.types import (
     BIG,
+    MONOTONE_ROLL_LIMIT,
     WINDOW_LATERAL_REACH,
     WINDOW_ROLL_LIMIT,
     C_ANGLE,
@@ -71,6 +72,7 @@ from taichi_wr.types import (
     MAX_CONTACTS,
     P_ITER,
     P_RESID,
+    P_RESOLVED,
     P_ROLL,
     P_STATUS,
     P_ZC,
@@ -118,9 +120,11 @@ ContactScratch = ti.types.argpack(
 #: BOUND_YAW_LIMIT, BOUND_YAW_SENS: the window rule's yaw limit [rad] and largest yaw sensitivity
 #: K [m] of the wheel points (types.window_bounds, types.window_yaw_sensitivity).
 #: BOUND_Z_END_LO, BOUND_Z_END_HI: the highest rail point near the table's first and last node [m].
+#: BOUND_MONO_DIR, BOUND_MONO_YAW: the direction of the tracing points' lateral order and its yaw
+#: limit [rad] (types.trace_monotonicity; the static search's table-range restriction).
 (BOUND_RAIL_SLOPE, BOUND_WHEEL_TAND, BOUND_WHEEL_REACH, BOUND_RAIL_REACH, BOUND_YAW_LIMIT, BOUND_YAW_SENS,
- BOUND_Z_END_LO, BOUND_Z_END_HI) = range(8)
-BOUND_NCOL = 8
+ BOUND_Z_END_LO, BOUND_Z_END_HI, BOUND_MONO_DIR, BOUND_MONO_YAW) = range(10)
+BOUND_NCOL = 10
 
 #: Columns of the contact-window state (B, 2, WIN_NCOL) per wheel: valid (0/1), first and last
 #: wheel point of the window, and the pose and rail state of the last full scan (centre height,
@@ -161,7 +165,8 @@ RailFrame = ti.types.struct(
 
 #: Options of the static search: centre height of the first evaluation zc0 [m], eps_t [m], eps_s,
 #: roll_slope (distance between the contacts, for the Newton floor) [m], roll_bracket [rad],
-#: max_iter, single_point, store_distance, prescribed_roll (0/1) and its value [rad].
+#: max_iter, single_point, store_distance, prescribed_roll (0/1) and its value [rad], window_half:
+#: 0 for the exhaustive search, else the windowed one's half-width in wheel points.
 StaticSearch = ti.types.struct(
     zc0=ti.f64,
     eps_t=ti.f64,
@@ -173,6 +178,7 @@ StaticSearch = ti.types.struct(
     store_distance=ti.i32,
     prescribed_roll=ti.i32,
     roll_value=ti.f64,
+    window_half=ti.i32,
 )
 
 #: Options of the at-pose search: eps_s (eq 19) and single_point (0/1).
@@ -403,6 +409,126 @@ def side_minimum(cm: ti.template(), w: ti.template(), rf: ti.template()):
 
 
 @ti.func
+def table_coordinate(cm: ti.template(), w: ti.template(), axle: ti.template(), i: ti.i32) -> ti.f64:
+    """Table coordinate s = (q - q0) / dq of wheel point i's tracing point (as rail_cell computes it)."""
+    p = w.p
+    k = w.k
+    px, py, pz, ok = tracing_point(cm.wheel[p, k, i, WHEEL_ETA], cm.wheel[p, k, i, WHEEL_R], cm.wheel[p, k, i, WHEEL_TAND], axle)
+    q = side_sign(k) * (w.y + py - 0.0)
+    return (q - cm.grid[p, k, GRID_Q0]) * (1.0 / cm.grid[p, k, GRID_DQ])
+
+
+@ti.func
+def table_range(cm: ti.template(), w: ti.template(), axle: ti.template()):
+    """(first, last) wheel point whose tracing point lies over the rail table (an undisplaced,
+    unrolled rail); every point outside has gap BIG. By bisection where the tracing points'
+    lateral order is known (types.trace_monotonicity: |roll| <= MONOTONE_ROLL_LIMIT, |yaw| <=
+    BOUND_MONO_YAW), else (0, n - 1). first > last when no point lies over the table."""
+    p = w.p
+    k = w.k
+    n = cm.wheel.shape[2]
+    first = 0
+    last = n - 1
+    direction = cm.bounds[p, k, BOUND_MONO_DIR] * side_sign(k)  # of s along the points
+    if (direction != 0.0 and ti.abs(w.roll) <= MONOTONE_ROLL_LIMIT
+            and ti.abs(w.yaw) <= cm.bounds[p, k, BOUND_MONO_YAW]):
+        s_hi = cm.grid[p, k, GRID_N] - 1.0
+        # h = direction * s grows with i; the points over the table are a <= h <= b.
+        a = 0.0
+        b = s_hi
+        if direction < 0.0:
+            a = -s_hi
+            b = 0.0
+        # first i with h(i) >= a, and first i with h(i) > b (minus one).
+        lo = 0
+        hi = n
+        while lo < hi:
+            mid = (lo + hi) // 2
+            if direction * table_coordinate(cm, w, axle, mid) >= a:
+                hi = mid
+            else:
+                lo = mid + 1
+        first = lo
+        lo = first
+        hi = n
+        while lo < hi:
+            mid = (lo + hi) // 2
+            if direction * table_coordinate(cm, w, axle, mid) > b:
+                hi = mid
+            else:
+                lo = mid + 1
+        last = lo - 1
+    return first, last
+
+
+@ti.func
+def side_minimum_range(cm: ti.template(), w: ti.template(), lo: ti.i32, hi: ti.i32, restrict: ti.i32):
+    """:func:`side_minimum` of an undisplaced, unrolled rail over the wheel points lo..hi only
+    (the windowed roll iteration): (dmin, index, t, edge).
+
+    The same arithmetic and pruning as :func:`side_minimum`, so over 0..n-1 it returns the same
+    bits. ``edge`` != 0 when the range is a window (not 0..n-1) and its discrete minimum lies on the
+    window's first (1) or last (2) point (the minimum may continue outside it), or no point of the
+    window has a rail below it (3): the caller then widens the window or searches every point. ``restrict`` = 1: a search
+    of every point skips the points that are not over the rail table (:func:`table_range`; their
+    gap is BIG), which gives the same minimum.
+    """
+    p = w.p
+    k = w.k
+    y = w.y
+    zc = w.zc0
+    axle = axle_direction(w.roll, w.yaw)
+    n = cm.wheel.shape[2]
+    z_top = cm.grid[p, k, GRID_ZMAX]
+    q_lo = cm.grid[p, k, GRID_Q0]
+    inv_dq = 1.0 / cm.grid[p, k, GRID_DQ]
+    s_hi = cm.grid[p, k, GRID_N] - 1.0
+    sign = side_sign(k)
+    best = BIG
+    best_i = 0
+    best_q = 0.0
+    i_start = lo
+    i_end = hi
+    if restrict == 1 and lo == 0 and hi == n - 1:
+        i_start, i_end = table_range(cm, w, axle)
+    for i in range(i_start, i_end + 1):
+        px, py, pz, ok = tracing_point(cm.wheel[p, k, i, WHEEL_ETA], cm.wheel[p, k, i, WHEEL_R], cm.wheel[p, k, i, WHEEL_TAND], axle)
+        q = sign * (y + py - 0.0)
+        s = (q - q_lo) * inv_dq
+        if ok and s >= 0.0 and s <= s_hi and zc + pz - z_top < best:
+            zr, inside = rail_z(cm, p, k, q)
+            g = zc + pz - (zr + 0.0)
+            if inside and g < best:
+                best = g
+                best_i = i
+                best_q = q
+    edge = 0
+    if lo > 0 or hi < n - 1:
+        if best >= BIG:
+            edge = 3
+        elif best_i == lo and lo > 0:
+            edge = 1
+        elif best_i == hi and hi < n - 1:
+            edge = 2
+    if best < BIG:
+        s = (best_q - q_lo) * inv_dq
+        if best_i == 0 or best_i == n - 1 or s < 1.0 or s > s_hi - 1.0:
+            best = BIG
+            best_i = 0
+    dmin = best
+    t = 0.0
+    if best < BIG and best_i > 0 and best_i < n - 1:
+        rf = rail_frame(cm, p, k, 0.0, 0.0, 0.0)
+        g_left = point_gap(cm, w, rf, best_i - 1, zc, axle)
+        g_right = point_gap(cm, w, rf, best_i + 1, zc, axle)
+        den = g_left - 2.0 * best + g_right
+        if g_left < BIG and g_right < BIG and den > 0.0:
+            t = 0.5 * (g_left - g_right) / den
+            dmin = best - 0.125 * (g_left - g_right) ** 2 / den
+    return dmin, best_i, t, edge
+
+
+@ti.func
 def write_contact(cm: ti.template(), contact_out: ti.template(), w: ti.template(), rf: ti.template(), slot: ti.i32, i: ti.i32, t: ti.f64, gap: ti.f64):
     """Evaluate wheel point i + t (linear interpolation of the wheel table) and store a contact.
 
@@ -577,6 +703,156 @@ def side_contacts(cm: ti.template(), contact_out: ti.template(), w: ti.template(
     return count, overflow
 
 
+#: Margin [m] on the lookup-pruning threshold of :func:`candidate_span`: covers the rounding of the
+#: gaps (ulps of 1e-16 m at the wheel-centre height) many times over.
+PRUNE_MARGIN = 1.0e-9
+
+
+@ti.func
+def candidate_span(cm: ti.template(), w: ti.template(), dmin: ti.f64, approach: ti.f64, thresh: ti.f64):
+    """The stretch of wheel points that decides :func:`side_contacts` of an undisplaced, unrolled
+    rail, and the discrete minimum of the distance function: (lo, hi, index of the minimum).
+
+    One tight pass (no contact bookkeeping) over the points over the rail table (:func:`table_range`;
+    the others have gap BIG, which the registers start with) applies the eq 12 candidate test of
+    side_contacts (same expressions: local minimum, parabola, <= approach) to the gaps
+    g_i - dmin on a three-point register. lo is the last point before the first candidate whose
+    gap exceeds ``approach`` (0 if none), hi the first such point after the last candidate (n - 1
+    if none); lo > hi when there is no candidate. side_contacts over lo..hi then gives the result
+    of every point: a candidate's neighbours lie inside, every point between candidates too (eq 18
+    reads the largest gap between them), the points outside are no candidates and are read by no
+    candidate, and lo and hi themselves, whose outer neighbour side_contacts takes as absent, stay
+    no candidates because their gap exceeds approach (with no parabola, the refined gap is the gap).
+
+    Rail lookups are made only where the result can depend on them. Every point is traced;
+    L_i = zc0 + pz_i - z_top - dmin <= g_i - dmin (z_top = GRID_ZMAX, the highest point of the
+    interpolated rail) and U_i = |pz_{i+1} - pz_i| + S |q_{i+1} - q_i| >= |g_{i+1} - g_i| (S =
+    slope_near of q_i's cell: the steepest rail slope within WINDOW_LATERAL_REACH of it; U_i = BIG
+    beyond that reach; 0 next to a point with no rail below, where no parabola is made). A local
+    minimum's refined gap is G_i - (d1 - d2)^2 / (8 (d1 + d2)) with d1 = G_{i-1} - G_i in
+    [0, U_{i-1}], d2 = G_{i+1} - G_i in (0, U_i], so >= L_i - (U_{i-1} + U_i) / 8: a point with
+    L_i - (U_{i-1} + U_i) / 8 > ``thresh`` (>= approach) is no candidate. The rail is looked up for
+    every other point and for both neighbours of each; a point not looked up enters the pass only
+    as "gap > approach" (it is > L_i > thresh), which is all the test needs of it.
+
+    ``thresh`` is also >= g(i_fin) - dmin + PRUNE_MARGIN, i_fin the minimum the roll iteration
+    ended on, so every point not looked up has a larger gap than that one: the returned first index
+    of the smallest gap over the looked-up points is the discrete minimum over all points exactly
+    when it is i_fin (the windowed roll iteration's global check).
+    """
+    p = w.p
+    k = w.k
+    axle = axle_direction(w.roll, w.yaw)
+    n = cm.wheel.shape[2]
+    y = w.y
+    zc = w.zc0
+    sign = side_sign(k)
+    q_lo = cm.grid[p, k, GRID_Q0]
+    inv_dq = 1.0 / cm.grid[p, k, GRID_DQ]
+    s_hi = cm.grid[p, k, GRID_N] - 1.0
+    z_top = cm.grid[p, k, GRID_ZMAX]
+    j_max = cm.grid[p, k, GRID_N] - 1.0
+    r_first, r_last = table_range(cm, w, axle)
+    first = -1
+    last = -1
+    lo = 0
+    hi = n - 1
+    last_high = ti.max(r_first - 1, 0)  # the last point so far whose gap exceeds approach
+    hi_found = 0
+    g_min = BIG
+    i_min = -1
+    g_prev2 = BIG
+    g_prev = BIG
+    # Registers: traced point s - 1 (a) and s - 2 (b); U_{s-2}; P_{s-2} (pa), P_{s-3} (pb).
+    qa = 0.0
+    pza = 0.0
+    la = 0.0
+    use_a = 0
+    qb = 0.0
+    pzb = 0.0
+    lb = 0.0
+    use_b = 0
+    u_a = 0.0
+    pa = 0
+    pb = 0
+    # Step s traces point s, decides P_{s-1}, gives the gap of point s - 2 and tests point s - 3.
+    for s in range(r_first, r_last + 4):
+        use_s = 0
+        q_s = 0.0
+        pz_s = 0.0
+        l_s = 0.0
+        if s <= r_last:
+            px, py, pz, ok = tracing_point(cm.wheel[p, k, s, WHEEL_ETA], cm.wheel[p, k, s, WHEEL_R], cm.wheel[p, k, s, WHEEL_TAND], axle)
+            q = sign * (y + py - 0.0)
+            ss = (q - q_lo) * inv_dq  # rail_cell's table coordinate: the same inside test
+            if ok and ss >= 0.0 and ss <= s_hi:
+                use_s = 1
+            q_s = q
+            pz_s = pz
+            l_s = zc + pz - z_top - dmin
+        u_new = 0.0
+        if use_a == 1 and use_s == 1:
+            dq_s = ti.abs(q_s - qa)
+            if dq_s > WINDOW_LATERAL_REACH:
+                u_new = BIG
+            else:
+                j = ti.cast(ti.min(ti.max((qa - q_lo) * inv_dq, 0.0), j_max), ti.i32)
+                u_new = ti.abs(pz_s - pza) + cm.slope_near[p, k, j] * dq_s
+        p_new = 0
+        if use_a == 1:
+            if not (la - 0.125 * (u_a + u_new) > thresh):
+                p_new = 1
+        pt = s - 2  # the point whose gap enters now
+        if pt >= r_first:
+            g_cur = BIG
+            if use_b == 1:
+                if pb == 1 or pa == 1 or p_new == 1:
+                    zr, inside = rail_z(cm, p, k, qb)
+                    g_raw = zc + pzb - (zr + 0.0)  # point_gap's expression
+                    if g_raw < g_min:
+                        g_min = g_raw
+                        i_min = pt
+                    g_cur = g_raw - dmin
+                else:
+                    g_cur = lb  # > thresh >= approach: all the test needs of this point
+            i = pt - 1
+            if i >= 0:
+                left_ok = (i == 0) or (g_prev <= g_prev2)
+                right_ok = (i == n - 1) or (g_prev < g_cur)
+                is_candidate = 0
+                if pb == 1 and left_ok and right_ok and g_prev < BIG:
+                    gref = g_prev
+                    den = g_prev2 - 2.0 * g_prev + g_cur
+                    if i > 0 and i < n - 1 and g_prev2 < BIG and g_cur < BIG and den > 0.0:
+                        gref = g_prev - 0.125 * (g_prev2 - g_cur) ** 2 / den
+                    if gref <= approach:
+                        is_candidate = 1
+                if is_candidate == 1:
+                    if first < 0:
+                        first = i
+                        lo = last_high
+                    last = i
+                    hi_found = 0
+                elif g_prev > approach:
+                    last_high = i
+                    if last >= 0 and hi_found == 0:
+                        hi = i
+                        hi_found = 1
+            g_prev2 = g_prev
+            g_prev = g_cur
+        qb, pzb, lb, use_b = qa, pza, la, use_a
+        qa, pza, la, use_a = q_s, pz_s, l_s, use_s
+        u_a = u_new
+        pb = pa
+        pa = p_new
+    if last >= 0 and hi_found == 0:
+        hi = ti.min(r_last + 1, n - 1)
+    if first < 0:
+        lo = 1
+        hi = 0
+    return lo, hi, i_min
+
+
 @ti.func
 def dmin_roll_rate(cm: ti.template(), w: ti.template(), i: ti.i32) -> ti.f64:
     """d(dmin)/d(roll) of wheel ``w`` (unrolled, undisplaced rail), from its minimum point i (envelope theorem).
@@ -613,8 +889,51 @@ def roll_residual(cm: ti.template(), p: ti.i32, y: ti.f64, zc0: ti.f64, roll: ti
     return d[0] - d[1], rate[0] - rate[1], d, idx, frac
 
 
+#: How often the windowed roll iteration widens a window whose minimum lies on its edge before
+#: it searches every point (roll_residual_range).
+WINDOW_WIDENINGS = 2
+
 @ti.func
-def solve_roll(cm: ti.template(), search: ti.template(), p: ti.i32, y: ti.f64, yaw: ti.f64):
+def roll_residual_range(cm: ti.template(), p: ti.i32, y: ti.f64, zc0: ti.f64, roll: ti.f64, yaw: ti.f64, centre: ti.template(), half: ti.i32, restrict: ti.i32):
+    """:func:`roll_residual` with each wheel's minimum searched in centre[k] +- half points only
+    (half = 0: every point, the same bits as :func:`roll_residual`); a window whose minimum lies on
+    its edge is widened by 2 half beyond that edge (up to WINDOW_WIDENINGS times), one with no rail
+    below it, or still on its edge, is searched again over every point. restrict = 1: with
+    the table-range restriction (:func:`side_minimum_range`)."""
+    d = ti.Vector([0.0, 0.0])
+    idx = ti.Vector([0, 0])
+    frac = ti.Vector([0.0, 0.0])
+    rate = ti.Vector([0.0, 0.0])
+    n = cm.wheel.shape[2]
+    for k in range(2):
+        w = WheelCtx(b=0, p=p, k=k, y=y, zc0=zc0, zc=zc0, roll=roll, yaw=yaw)
+        lo = 0
+        hi = n - 1
+        if half > 0:
+            lo = ti.max(centre[k] - half, 0)
+            hi = ti.min(centre[k] + half, n - 1)
+        searching = 1
+        for attempt in range(WINDOW_WIDENINGS + 2):  # one call site of side_minimum_range (compile time)
+            if searching == 1:
+                dk, ik, tk, edge = side_minimum_range(cm, w, lo, hi, restrict)
+                if edge == 3 or (edge != 0 and attempt >= WINDOW_WIDENINGS):
+                    lo = 0
+                    hi = n - 1
+                elif edge == 1:
+                    lo = ti.max(lo - 2 * half, 0)  # the minimum runs on beyond the edge: follow it
+                elif edge == 2:
+                    hi = ti.min(hi + 2 * half, n - 1)
+                else:
+                    searching = 0
+                    d[k] = dk
+                    idx[k] = ik
+                    frac[k] = tk
+        rate[k] = dmin_roll_rate(cm, w, idx[k])
+    return d[0] - d[1], rate[0] - rate[1], d, idx, frac
+
+
+@ti.func
+def solve_roll(cm: ti.template(), search: ti.template(), p: ti.i32, y: ti.f64, yaw: ti.f64, half: ti.i32):
     """First contact by roll iteration (eq 6): theta with |dmin_l - dmin_r| <= eps_t.
 
     One residual evaluation (f and its roll derivative f', see :func:`dmin_roll_rate`) per step
@@ -628,6 +947,11 @@ def solve_roll(cm: ti.template(), search: ti.template(), p: ti.i32, y: ti.f64, y
     Newton would creep toward the kink from one side. The answer is the
     feasible evaluation (both wheels over their rails) with the smallest |f|, so its per-side
     minima are returned without re-evaluation.
+
+    ``half`` > 0: the windowed iteration. The first evaluation searches every wheel point; each
+    later one searches each wheel's minimum within +-half points of where the last feasible
+    evaluation found it (:func:`roll_residual_range`; the whole wheel again when the minimum
+    reaches the window's edge). half = 0: every point at every evaluation (the exhaustive search).
 
     Returns (theta, status, evaluations, |residual|, dmin (2,), index (2,), t (2,)).
     """
@@ -660,6 +984,8 @@ def solve_roll(cm: ti.template(), search: ti.template(), p: ti.i32, y: ti.f64, y
     bisect = False
     have_bad = 0
     th_bad = 0.0
+    centre = ti.Vector([0, 0])
+    half_now = 0
     if prescribed_roll == 1:
         theta = roll_value
     for _step in range(max_eval):
@@ -690,9 +1016,12 @@ def solve_roll(cm: ti.template(), search: ti.template(), p: ti.i32, y: ti.f64, y
                 th = cand
                 if bisect:
                     th = 0.5 * (lo + hi)
-            fv, rv, dv, iv, tv = roll_residual(cm, p, y, zc0, th, yaw)
+            fv, rv, dv, iv, tv = roll_residual_range(cm, p, y, zc0, th, yaw, centre, half_now, ti.cast(half > 0, ti.i32))
             n_eval += 1
             feasible = dv[0] < BIG and dv[1] < BIG
+            if feasible:
+                centre = iv
+                half_now = half
             if feasible and ti.abs(fv) < resid:
                 theta = th
                 resid = ti.abs(fv)
@@ -1174,47 +1503,87 @@ def kernel_static_contact(
     distance_out: _NDF,  # (B, 2, n) or (1, 1, 1) when search.store_distance == 0
     distance_y_out: _NDF,  # same shape as distance_out
 ):
+    """The static search of B poses (one thread per pose).
+
+    search.window_half = 0: the exhaustive search (every wheel point at every roll evaluation,
+    :func:`side_contacts` over every point). > 0: the windowed search: solve_roll's windowed
+    iteration, then :func:`side_contacts_pruned`, whose discrete minimum over all points must be
+    the one the iteration ended on (the global check); a pose that fails it, or whose iteration
+    did not end with status OK, is solved again exhaustively (docs/geometry.md, "Windowed search").
+    """
     n_sets = cm.wheel.shape[0]
     n_app = approach_in.shape[0]
+    # block_dim 1 with make_cpu_multithreading_loop=False (_runtime.init): a batch of <= 512 poses
+    # runs on every core instead of one (taichi 1.7.4; ../shared/spec/performance.md).
+    ti.loop_config(block_dim=1)
     for b in range(y_in.shape[0]):
         p = b % n_sets
         y = y_in[b]
         yaw = yaw_in[b]
         approach = approach_in[b % n_app]
         zc0 = search.zc0
-        theta, status, n_eval, resid, d_fin, i_fin, t_fin = solve_roll(cm, search, p, y, yaw)
-        dl = d_fin[0]
-        dr = d_fin[1]
-        zc = zc0
-        if status != STATUS_NO_CONTACT:
-            zc = zc0 - 0.5 * (dl + dr)
-        pose_out[b, P_ROLL] = theta
-        pose_out[b, P_ZC] = zc
-        pose_out[b, P_STATUS] = ti.cast(status, ti.f64)
-        pose_out[b, P_ITER] = ti.cast(n_eval, ti.f64)
-        pose_out[b, P_RESID] = resid
-        side_out[b, 0, S_DMIN] = dl
-        side_out[b, 1, S_DMIN] = dr
-        for k in range(2):
-            dmin = d_fin[k]
-            w = WheelCtx(b=b, p=p, k=k, y=y, zc0=zc0, zc=zc, roll=theta, yaw=yaw)
-            rf = rail_frame(cm, p, k, 0.0, 0.0, 0.0)
-            if search.store_distance == 1:
-                n = cm.wheel.shape[2]
-                axle = axle_direction(theta, yaw)
-                for i in range(n):
-                    g = point_gap(cm, w, rf, i, zc0, axle)
-                    if g < BIG:
-                        g -= dmin
-                    px, py, pz, ok = tracing_point(
-                        cm.wheel[p, k, i, WHEEL_ETA], cm.wheel[p, k, i, WHEEL_R], cm.wheel[p, k, i, WHEEL_TAND], axle
-                    )
-                    distance_out[b, k, i] = g
-                    distance_y_out[b, k, i] = y + py
-            wheel_contacts(
-                cm, contact_out, side_out, w, rf, status != STATUS_NO_CONTACT, search.single_point,
-                i_fin[k], t_fin[k], dmin, approach, search.eps_s,
-            )
+        half = search.window_half
+        if search.single_point == 1:
+            half = 0  # single-point mode has no contact scan to make the global check
+        finished = 0
+        for _attempt in range(2):  # the windowed search, then (rarely) the exhaustive one
+            if finished == 0:
+                theta, status, n_eval, resid, d_fin, i_fin, t_fin = solve_roll(cm, search, p, y, yaw, half)
+                dl = d_fin[0]
+                dr = d_fin[1]
+                zc = zc0
+                if status != STATUS_NO_CONTACT:
+                    zc = zc0 - 0.5 * (dl + dr)
+                pose_out[b, P_ROLL] = theta
+                pose_out[b, P_ZC] = zc
+                pose_out[b, P_STATUS] = ti.cast(status, ti.f64)
+                pose_out[b, P_ITER] = ti.cast(n_eval, ti.f64)
+                pose_out[b, P_RESID] = resid
+                pose_out[b, P_RESOLVED] = ti.cast(search.window_half > 0 and half == 0, ti.f64)
+                side_out[b, 0, S_DMIN] = dl
+                side_out[b, 1, S_DMIN] = dr
+                missed = 0
+                if half > 0 and status != STATUS_OK and status != STATUS_NO_CONTACT:
+                    missed = 1
+                for k in range(2):
+                    dmin = d_fin[k]
+                    w = WheelCtx(b=b, p=p, k=k, y=y, zc0=zc0, zc=zc, roll=theta, yaw=yaw)
+                    rf = rail_frame(cm, p, k, 0.0, 0.0, 0.0)
+                    axle = axle_direction(theta, yaw)
+                    if search.store_distance == 1:
+                        n = cm.wheel.shape[2]
+                        for i in range(n):
+                            g = point_gap(cm, w, rf, i, zc0, axle)
+                            if g < BIG:
+                                g -= dmin
+                            px, py, pz, ok = tracing_point(
+                                cm.wheel[p, k, i, WHEEL_ETA], cm.wheel[p, k, i, WHEEL_R], cm.wheel[p, k, i, WHEEL_TAND], axle
+                            )
+                            distance_out[b, k, i] = g
+                            distance_y_out[b, k, i] = y + py
+                    if half == 0:
+                        wheel_contacts(
+                            cm, contact_out, side_out, w, rf, status != STATUS_NO_CONTACT, search.single_point,
+                            i_fin[k], t_fin[k], dmin, approach, search.eps_s,
+                        )
+                    elif missed == 0:
+                        count = 0
+                        overflow = 0
+                        if status != STATUS_NO_CONTACT:
+                            g_at = point_gap(cm, w, rf, i_fin[k], zc0, axle)
+                            thresh = ti.max(approach, g_at - dmin) + PRUNE_MARGIN
+                            lo, hi, i_global = candidate_span(cm, w, dmin, approach, thresh)
+                            if i_global != i_fin[k]:
+                                missed = 1
+                            elif lo <= hi:
+                                count, overflow = side_contacts(cm, contact_out, w, rf, dmin, approach, search.eps_s, None, lo, hi)
+                        store_side_outputs(contact_out, side_out, w, count, overflow)
+                if missed == 1:
+                    half = 0
+                    for k, c, col in ti.ndrange(2, MAX_CONTACTS, 13):
+                        contact_out[b, k, c, col] = 0.0
+                else:
+                    finished = 1
 
 
 @ti.kernel

@@ -32,6 +32,13 @@ CSV_COLUMNS = (
 )
 
 _CONTACT_FIELDS = ids.CONTACT_FIELDS
+#: Poses per block of CSV lines built at once (bounds the memory of the string columns).
+_CSV_BLOCK = 16384
+
+#: The windowed roll iteration's window: +-3 % of the wheel points, at least 4 (window_half; 3 %
+#: 2.7-5.3 % ran fastest at n = 1200 among 0.5, 1.3, 2.7, 5.3 and 10.7 %: fewer windows widened).
+WINDOW_HALF_SHARE = 0.03
+WINDOW_HALF_MIN = 4
 
 
 @dataclass
@@ -61,6 +68,8 @@ class StaticContactResult:
         normal_approach: only from :func:`solve_at_pose`: (B, 2, MAX_CONTACTS) the approach along
             the contact normal, vertical_overlap * cos(contact_angle) [m] (first order in the
             overlap), the input of the mechanics (``normal_approach``).
+        resolved: (B,) the windowed search (``ContactOptions.search``) failed its global check
+            and the pose was solved again exhaustively (always False for the exhaustive search).
     """
 
     model: ContactModel = field(repr=False)
@@ -81,6 +90,7 @@ class StaticContactResult:
     distance_y: np.ndarray | None = None
     vertical_overlap: np.ndarray | None = None
     normal_approach: np.ndarray | None = None
+    resolved: np.ndarray | None = None
 
     @property
     def n_poses(self) -> int:
@@ -161,13 +171,65 @@ class StaticContactResult:
                     }
 
     def write_csv(self, path) -> Path:
+        """Write :meth:`rows` as CSV (the :data:`CSV_COLUMNS` header, CRLF line ends as csv writes).
+
+        The same bytes as ``csv.DictWriter(...).writerows(self.rows())`` (tested), built column by
+        column: 6x faster on 32,000 poses (no dict per row; no field needs quoting).
+        """
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         with path.open("w", newline="") as fh:
-            writer = csv.DictWriter(fh, fieldnames=CSV_COLUMNS)
-            writer.writeheader()
-            writer.writerows(self.rows())
+            fh.write(",".join(CSV_COLUMNS) + "\r\n")
+            for start in range(0, self.n_poses, _CSV_BLOCK):
+                lines = self._csv_lines(slice(start, min(start + _CSV_BLOCK, self.n_poses)))
+                if lines:
+                    fh.write("\r\n".join(lines) + "\r\n")
         return path
+
+    def _csv_lines(self, poses: slice) -> list[str]:
+        """The CSV lines (no line ends) of poses ``poses``, in :meth:`rows` order."""
+        b_idx = np.arange(self.n_poses)[poses]
+        if b_idx.size == 0:
+            return []
+        status = self.status[b_idx].astype(np.int64)
+        solved = ~np.isin(status, (ids.STATUS_NO_BRACKET, ids.STATUS_NO_CONTACT))
+        nc = np.where(solved[:, None], self.n_contacts[b_idx].astype(np.int64), 0)  # (m, 2)
+        per_side = np.maximum(nc, 1)
+        # One entry per output row: pose b, side k, contact slot c (-1: the empty row of a wheel).
+        rb = np.repeat(np.repeat(b_idx, 2), per_side.ravel())
+        rk = np.repeat(np.tile([0, 1], len(b_idx)), per_side.ravel())
+        starts = np.repeat(np.cumsum(per_side.ravel()) - per_side.ravel(), per_side.ravel())
+        rc = np.arange(len(rb)) - starts
+        rnc = np.repeat(nc.ravel(), per_side.ravel())
+        rc = np.where(rnc == 0, -1, rc)
+        rsolved = np.repeat(np.repeat(solved, 2), per_side.ravel())
+
+        def col(values, spec, mask=None):
+            vals = (np.asarray(values, dtype=np.float64) + 0.0).tolist()  # + 0.0 turns -0.0 into 0.0
+            if mask is None:
+                return [format(v, spec) for v in vals]
+            return [format(v, spec) if m else "" for v, m in zip(vals, mask.tolist())]
+
+        has = rc >= 0
+        c = np.maximum(rc, 0)
+        wy, ry = self.wheel_lateral_mm(), self.rail_lateral_mm()
+        pick = lambda arr: arr[rb, rk, c]  # noqa: E731
+        columns = [
+            [str(v) for v in rb.tolist()],
+            col(self.y[rb] * 1e3, ".6f"),
+            col(self.yaw[rb] * 1e3, ".6f"),
+            col(self.roll[rb], ".9e", rsolved),
+            col(self.dz[rb] * 1e3, ".6f", rsolved),
+            [SIDE_NAMES[k] for k in rk.tolist()],
+            [str(v) for v in rnc.tolist()],
+            [str(v) if v >= 0 else "" for v in rc.tolist()],
+            col(pick(wy), ".6f", has),
+            col(pick(ry), ".6f", has),
+            col(pick(self.contact["rolling_radius"]) * 1e3, ".6f", has),
+            col(pick(self.contact["contact_angle"]), ".9f", has),
+            col(np.maximum(pick(self.contact["gap"]), 0.0) * 1e3, ".9f", has),
+        ]
+        return [",".join(fields) for fields in zip(*columns)]
 
     def status_summary(self) -> dict:
         """{status text: count} over all poses."""
@@ -191,6 +253,12 @@ def _as_pose_arrays(y, yaw):
     if np.any(np.abs(yaw) > 0.2):
         raise ConfigError("poses: |yaw| must be below 0.2 rad (200 mrad)")
     return np.ascontiguousarray(y), np.ascontiguousarray(yaw)
+
+
+def window_half(n_points: int) -> int:
+    """Half-width [wheel points] of the windowed roll iteration's search window: WINDOW_HALF_SHARE
+    of n, at least WINDOW_HALF_MIN (a window whose minimum reaches its edge is widened)."""
+    return max(WINDOW_HALF_MIN, int(round(WINDOW_HALF_SHARE * n_points)))
 
 
 def solve_static_taichi(model: ContactModel, y, yaw, options: ContactOptions, *, return_distance=False) -> dict:
@@ -225,6 +293,7 @@ def solve_static_taichi(model: ContactModel, y, yaw, options: ContactOptions, *,
             store_distance=int(bool(return_distance)),
             prescribed_roll=int(options.roll is not None),
             roll_value=float(options.roll or 0.0),
+            window_half=window_half(n) if options.search == "windowed" else 0,
         )
     kernel_static_contact(dev.pack, search, y, yaw, approach, pose, side, contact, dist, dist_y)
     out = {"pose": pose, "side": side, "contact": contact}
@@ -292,6 +361,7 @@ def result_from_raw(model, y, yaw, raw) -> StaticContactResult:
         valid=valid,
         distance=distance,
         distance_y=raw.get("distance_y"),
+        resolved=pose[:, ids.P_RESOLVED] > 0.5,
     )
 
 
