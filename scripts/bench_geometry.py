@@ -1,16 +1,21 @@
 #!/usr/bin/env python
-"""Benchmark: the Taichi contact-geometry kernel against the NumPy reference on the same poses.
+"""Benchmark: the static contact search, exhaustive and windowed side by side, and the NumPy reference.
 
 Usage:
-    python scripts/bench_geometry.py [--arch cpu|cuda] [--batches 1,64,1024,8192]
-        [--points 300,1200,4800] [--numpy-max-poses 1024] [--repeat 3]
+    python scripts/bench_geometry.py [--arch cpu|cuda] [--batches 64,512,8192,32000]
+        [--points 300,1200] [--numpy-max-poses 256] [--repeat 3]
 
 Profiles: S1002 on UIC60 at 1:40 (Manchester benchmark layout, shipped in profiles/); random poses
-|y| <= 10 mm, |yaw| <= 20 mrad (seeded). For every (B, n) it prints the Taichi time (best of
---repeat, compile excluded: one warm-up call per n), poses/s, distance-function point evaluations/s
-(counted from the roll iterations actually made), the NumPy reference's poses/s and the ratio,
-all measured in this one run. NumPy is timed on the first min(B, --numpy-max-poses) poses (its cost
-is linear in B, which the B sweep shows); the two backends' rolls are compared on those poses.
+|y| <= 10 mm, |yaw| <= 20 mrad (seeded). For every (n, B) it times the exhaustive search
+(ContactOptions(search="exhaustive"): every wheel point at every roll evaluation, the search
+before issue 12) and the windowed one (the default; docs/geometry.md, "Windowed search") on the
+same poses, alternating the two, best of --repeat each, compile excluded (one warm-up call per n
+and search). Columns: poses/s of each and their ratio; "cores": CPU time / wall time of the
+windowed run (about 2 on this 2-core machine when both cores work; a batch of <= 512 poses ran on
+one before block_dim=1); the share of poses the windowed search solved again exhaustively (its
+global check failed) and the share whose roll is bit-identical to the exhaustive one; the NumPy
+reference's poses/s on the first min(B, --numpy-max-poses) poses (measured once per n, at the
+first B) and the windowed search's ratio to it.
 """
 
 from __future__ import annotations
@@ -29,27 +34,19 @@ from taichi_wr.profiles import read_profile
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def point_evaluations(result, n_points: int) -> int:
-    """Distance-function evaluations made: residual evaluations x 2 wheels x n, plus the contact scan."""
-    per_pose = (result.iterations + 1) * 2 * n_points
-    return int(per_pose.sum())
-
-
-def best_time(fn, repeat: int):
-    best, out = np.inf, None
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        out = fn()
-        best = min(best, time.perf_counter() - t0)
-    return best, out
+def timed(fn):
+    """(wall s, CPU s of this process's threads, result) of one call."""
+    c0, t0 = time.process_time(), time.perf_counter()
+    out = fn()
+    return time.perf_counter() - t0, time.process_time() - c0, out
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description="Taichi vs NumPy contact geometry benchmark")
+    parser = argparse.ArgumentParser(description="Static contact search: exhaustive vs windowed, and NumPy")
     parser.add_argument("--arch", choices=("cpu", "cuda"), default="cpu")
-    parser.add_argument("--batches", default="1,64,1024,8192")
-    parser.add_argument("--points", default="300,1200,4800")
-    parser.add_argument("--numpy-max-poses", type=int, default=1024)
+    parser.add_argument("--batches", default="64,512,8192,32000")
+    parser.add_argument("--points", default="300,1200")
+    parser.add_argument("--numpy-max-poses", type=int, default=256)
     parser.add_argument("--repeat", type=int, default=3)
     args = parser.parse_args(argv)
     _runtime.init(args.arch)
@@ -62,34 +59,46 @@ def main(argv=None) -> int:
     b_max = max(batches)
     y_all = rng.uniform(-0.010, 0.010, b_max)
     yaw_all = rng.uniform(-0.020, 0.020, b_max)
-    opts = ContactOptions()
-    print(f"arch={args.arch}  S1002/UIC60 1:40, random poses |y|<=10 mm |yaw|<=20 mrad, best of {args.repeat}")
-    header = (f"{'B':>6} {'n':>5} {'taichi_s':>9} {'poses/s':>10} {'pt-eval/s':>10} {'ns/pt-eval':>10} "
-              f"{'numpy_B':>7} {'numpy poses/s':>13} {'ratio':>7} {'max|d roll|':>11}")
-    print(header)
+    exhaustive, windowed = ContactOptions(search="exhaustive"), ContactOptions()
+    print(f"arch={args.arch}  S1002/UIC60 1:40, random poses |y|<=10 mm |yaw|<=20 mrad, best of {args.repeat}, "
+          "exhaustive and windowed alternating")
+    print(f"{'n':>5} {'B':>6} {'exhaustive/s':>12} {'windowed/s':>11} {'ratio':>6} {'cores':>5} {'resolved':>8} "
+          f"{'roll bit-id':>11} {'numpy/s':>8} {'win/numpy':>9}")
     rows = []
     for n in points:
         model = build_contact_model(wheel, wheel, rail, rail, layout, n_points=n)
         t0 = time.perf_counter()
-        solve_static(model, y_all[:4], yaw_all[:4], opts)  # compile (or load the offline cache)
+        for opts in (exhaustive, windowed):
+            solve_static(model, y_all[:4], yaw_all[:4], opts)  # compile (or load the offline cache)
         compile_s = time.perf_counter() - t0
+        np_rate = None
         for b in batches:
             y, yaw = y_all[:b], yaw_all[:b]
-            t_ti, res_ti = best_time(lambda: solve_static(model, y, yaw, opts), args.repeat)
-            nb = min(b, args.numpy_max_poses)
-            t_np, res_np = best_time(lambda: solve_static(model, y[:nb], yaw[:nb], opts, backend="numpy"),
-                                     1 if nb * n > 2_000_000 else args.repeat)
-            evals = point_evaluations(res_ti, n)
-            ti_rate, np_rate = b / t_ti, nb / t_np
-            droll = float(np.max(np.abs(res_ti.roll[:nb] - res_np.roll)))
-            rows.append((b, n, ti_rate, np_rate))
-            print(f"{b:6d} {n:5d} {t_ti:9.4f} {ti_rate:10.0f} {evals / t_ti:10.3g} {1e9 * t_ti / evals:10.2f} "
-                  f"{nb:7d} {np_rate:13.1f} {ti_rate / np_rate:7.1f} {droll:11.1e}")
-        print(f"       (n={n}: first call incl. compile/cache load {compile_s:.2f} s)")
-    print("\nratio = Taichi poses/s / NumPy poses/s, both measured above on the same poses.")
-    big = [r for r in rows if r[0] == max(batches)]
-    for b, n, ti_rate, np_rate in big:
-        print(f"B={b} n={n}: {ti_rate:.0f} poses/s, {ti_rate / np_rate:.1f}x NumPy")
+            t_ex, t_wi, c_wi = np.inf, np.inf, np.inf
+            res_ex = res_wi = None
+            for _ in range(args.repeat):
+                wall, _cpu, res_ex = timed(lambda: solve_static(model, y, yaw, exhaustive))
+                t_ex = min(t_ex, wall)
+                wall, cpu, res_wi = timed(lambda: solve_static(model, y, yaw, windowed))
+                if wall < t_wi:
+                    t_wi, c_wi = wall, cpu
+            if np_rate is None and args.numpy_max_poses > 0:
+                nb = min(b, args.numpy_max_poses)
+                wall, _cpu, res_np = timed(lambda: solve_static(model, y[:nb], yaw[:nb], exhaustive, backend="numpy"))
+                np_rate = nb / wall
+                d_roll = float(np.max(np.abs(res_np.roll - res_ex.roll[:nb])))
+            ex_rate, wi_rate = b / t_ex, b / t_wi
+            rows.append((n, b, ex_rate, wi_rate))
+            np_cols = f"{np_rate:8.0f} {wi_rate / np_rate:9.0f}" if np_rate else f"{'-':>8} {'-':>9}"
+            print(f"{n:5d} {b:6d} {ex_rate:12.0f} {wi_rate:11.0f} {wi_rate / ex_rate:6.2f} {c_wi / t_wi:5.2f} "
+                  f"{np.mean(res_wi.resolved):8.4f} {np.mean(res_wi.roll == res_ex.roll):11.5f} {np_cols}")
+        extra = f"; NumPy vs exhaustive max |d roll| {d_roll:.1e} rad" if np_rate else ""
+        print(f"      (n={n}: first calls incl. compile/cache load {compile_s:.2f} s{extra})")
+    print("\nratio = windowed poses/s / exhaustive poses/s, both measured above on the same poses.")
+    for n, b, ex_rate, wi_rate in rows:
+        if b == b_max:
+            print(f"B={b} n={n}: exhaustive {ex_rate:.0f} poses/s, windowed {wi_rate:.0f} poses/s, {wi_rate / ex_rate:.2f}x")
+    print("exactness on 1e5 poses: scripts/check_geometry_exactness.py")
     return 0
 
 

@@ -56,6 +56,8 @@ def _add_profile_options(p: argparse.ArgumentParser) -> None:
     c.add_argument("--tread", choices=("worn", "conical"), help="G-law of eq 17 (default worn, as the paper)")
     c.add_argument("--penetration", type=float, help="eps_d given directly [mm] (overrides --wheel-load)")
     c.add_argument("--single-point", action="store_true", default=None, help="report C1 only (single-point method)")
+    c.add_argument("--search", choices=("windowed", "exhaustive"),
+                   help="static search: windowed (default) or exhaustive (every point at every roll evaluation)")
     p.add_argument("--scene", help="start from this scene file; the options above override it")
     p.add_argument("--arch", choices=("cpu", "cuda"), help="Taichi arch (default cpu)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -145,7 +147,7 @@ def _scene_data(args) -> tuple[dict, str]:
             track[key] = getattr(args, opt)
     contact = data.setdefault("contact", {})
     for opt, key in (("n_points", "n_points"), ("wheel_load", "wheel_load_n"), ("tread", "tread"),
-                     ("penetration", "penetration_mm"), ("single_point", "single_point")):
+                     ("penetration", "penetration_mm"), ("single_point", "single_point"), ("search", "search")):
         if getattr(args, opt) is not None:
             contact[key] = getattr(args, opt)
     if args.arch:

@@ -241,7 +241,8 @@ def contact_options(scene: Scene, layout: TrackLayout) -> ContactOptions:
         approach = c.penetration_mm * 1e-3
     else:
         approach = static_penetration(c.wheel_load_n, layout.r0_mean, c.tread)
-    return ContactOptions(eps_t=c.eps_t_mm * 1e-3, approach=approach, eps_s=c.eps_s, single_point=c.single_point)
+    return ContactOptions(eps_t=c.eps_t_mm * 1e-3, approach=approach, eps_s=c.eps_s, single_point=c.single_point,
+                          search=c.search)
 
 
 def build_model(scene: Scene) -> tuple[ContactModel, TrackLayout]:

@@ -147,6 +147,8 @@ class ContactConfig:
         lateral_curvature: the relative lateral curvature Hertz takes in a dynamic contact:
             "overlap" (measured from the width of the contact's overlap region, default) or
             "point" ((k_wheel + k_rail) / 2 at the contact point); docs/mechanics.md.
+        search: the static search (ContactOptions.search): "windowed" (default) or "exhaustive"
+            (every wheel point at every roll evaluation); docs/geometry.md, "Windowed search".
     """
 
     n_points: int = 1200
@@ -166,6 +168,7 @@ class ContactConfig:
     rolling_curvature: str = "r/cos"
     normal_law: str = "hertz"
     lateral_curvature: str = "overlap"
+    search: str = "windowed"
 
 
 @dataclass(frozen=True)
@@ -418,6 +421,7 @@ _CHOICES = {
     ("job", "arch"): ("cpu", "cuda"),
     ("contact", "spacing"): ("arc", "lateral"),
     ("contact", "tread"): ("worn", "conical"),
+    ("contact", "search"): ("windowed", "exhaustive"),
     ("sweep", "mode"): ("grid", "list", "random"),
 }
 

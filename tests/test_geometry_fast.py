@@ -1,0 +1,145 @@
+"""The windowed static search (ContactOptions.search = "windowed", the default) against the
+exhaustive one and the NumPy reference, its table-range restriction, and the CSV writer.
+
+docs/geometry.md, "Windowed search", states the bound these tests hold it to: statuses, contact
+counts and overflow flags equal; every converged residual <= eps_t; roll within 1e-6 rad and contact
+positions within 1e-5 m where the two iterations end on different rolls; every contact output
+bit-identical where they end on the same roll. scripts/check_geometry_exactness.py runs the same
+comparison on 1e5 poses.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+
+import numpy as np
+import pytest
+
+from taichi_wr.errors import ConfigError
+from taichi_wr.geometry import ContactOptions, solve_static
+from taichi_wr.geometry._common import STATUS_NO_CONTACT, STATUS_OK
+from taichi_wr.geometry.api import CSV_COLUMNS
+from taichi_wr.geometry.reference import tracing_line
+from taichi_wr.layout import WHEEL_ETA, WHEEL_R, WHEEL_TAND
+from taichi_wr.types import MONOTONE_ROLL_LIMIT, trace_monotonicity
+
+from geometry_cases import lma_model, manchester_model, worn_model
+from test_geometry import _compare
+
+WINDOWED = ContactOptions()
+EXHAUSTIVE = ContactOptions(search="exhaustive")
+
+
+def _mixed_poses(n: int, seed: int):
+    """Tread, tread-to-flange-root jump region (4-7 mm), flange (7-13 mm) and large yaw (30-70 mrad)."""
+    rng = np.random.default_rng(seed)
+    fam = np.arange(n) % 4
+    side = rng.choice((-1.0, 1.0), n)
+    y = np.select([fam == 0, fam == 1, fam == 2], [rng.uniform(-0.004, 0.004, n), side * rng.uniform(0.004, 0.007, n),
+                                                   side * rng.uniform(0.007, 0.013, n)], rng.uniform(-0.012, 0.012, n))
+    yaw = np.where(fam == 3, side * rng.uniform(0.03, 0.07, n), rng.uniform(-0.02, 0.02, n))
+    return y, yaw
+
+
+@pytest.fixture(scope="module")
+def manchester_300():
+    return manchester_model(n_points=300)
+
+
+def _assert_within_bound(win, exh, eps_t):
+    np.testing.assert_array_equal(win.status, exh.status)
+    np.testing.assert_array_equal(win.n_contacts, exh.n_contacts)
+    np.testing.assert_array_equal(win.overflow, exh.overflow)
+    ok = win.status == STATUS_OK
+    assert np.all(win.residual[ok] <= eps_t)
+    assert np.max(np.abs(win.roll - exh.roll)) <= 1e-6
+    for name in ("wheel_u", "rail_q", "y", "z", "rolling_radius"):
+        diff = np.abs(np.where(win.valid, win.contact[name], 0.0) - np.where(exh.valid, exh.contact[name], 0.0))
+        assert diff.max() <= 1e-5, name
+    # Where both iterations end on the same roll every contact output is the same, bit for bit: the
+    # candidate span and its pruned lookups change no contact.
+    same = win.roll == exh.roll
+    for name in win.contact:
+        a = np.where(win.valid, win.contact[name], 0.0)[same]
+        b = np.where(exh.valid, exh.contact[name], 0.0)[same]
+        np.testing.assert_array_equal(a, b, err_msg=name)
+    np.testing.assert_array_equal(win.dz[same], exh.dz[same])
+    assert not np.any(exh.resolved)
+    return float(np.mean(same))
+
+
+def test_windowed_search_within_bound_of_exhaustive(manchester_300):
+    y, yaw = _mixed_poses(4000, seed=5)
+    win = solve_static(manchester_300, y, yaw, WINDOWED)
+    exh = solve_static(manchester_300, y, yaw, EXHAUSTIVE)
+    identical = _assert_within_bound(win, exh, WINDOWED.eps_t)
+    assert identical > 0.99
+    assert np.any(win.resolved)  # the sample reaches the jump region, where the global check fires
+    assert np.mean(win.resolved) < 0.1
+
+
+@pytest.mark.parametrize("case", ["lma", "worn"])
+def test_windowed_search_within_bound_other_profiles(case):
+    model = {"lma": lma_model, "worn": worn_model}[case](n_points=600)
+    y, yaw = _mixed_poses(1000, seed=6)
+    win = solve_static(model, y, yaw, WINDOWED)
+    exh = solve_static(model, y, yaw, EXHAUSTIVE)
+    _assert_within_bound(win, exh, WINDOWED.eps_t)
+
+
+@pytest.mark.parametrize("search", ["windowed", "exhaustive"])
+def test_both_searches_match_numpy_reference(search):
+    model = worn_model(n_points=500)
+    y, yaw = _mixed_poses(64, seed=7)
+    opts = ContactOptions(search=search)
+    res_ti = solve_static(model, y, yaw, opts)
+    res_np = solve_static(model, y, yaw, opts, backend="numpy")
+    _compare(res_ti, res_np, search)
+
+
+def test_no_rail_below_and_prescribed_roll_agree(manchester_300):
+    y = np.array([0.0, 0.003, 0.09, -0.09])
+    for opts in (ContactOptions(), ContactOptions(roll=0.0)):
+        win = solve_static(manchester_300, y, 0.0, opts)
+        exh = solve_static(manchester_300, y, 0.0, ContactOptions(roll=opts.roll, search="exhaustive"))
+        np.testing.assert_array_equal(win.status, exh.status)
+        assert win.status[2] == STATUS_NO_CONTACT and win.status[3] == STATUS_NO_CONTACT
+        np.testing.assert_array_equal(win.roll, exh.roll)
+        np.testing.assert_array_equal(win.n_contacts, exh.n_contacts)
+
+
+def test_search_option_is_validated():
+    with pytest.raises(ConfigError, match="search"):
+        ContactOptions(search="fast")
+
+
+def test_trace_monotonicity_holds_between_its_grid_nodes(manchester_300):
+    """The restriction's premise: within its roll and yaw limits the tracing points' lateral offset
+    is strictly ordered along the wheel points at any pose, not only on the grid it was checked on."""
+    mono = trace_monotonicity(manchester_300)
+    rng = np.random.default_rng(8)
+    for k in range(2):
+        direction, yaw_limit = mono[0, k]
+        assert direction != 0.0 and yaw_limit >= 0.02
+        w = manchester_300.wheel[0, k]
+        roll = rng.uniform(-MONOTONE_ROLL_LIMIT, MONOTONE_ROLL_LIMIT, (400, 1))
+        yaw = rng.uniform(-yaw_limit, yaw_limit, (400, 1))
+        _, py, _, _ = tracing_line(w[:, WHEEL_ETA], w[:, WHEEL_R], w[:, WHEEL_TAND], roll, yaw)
+        assert np.all(direction * np.diff(py, axis=1) > 0.0)
+
+
+def _dictwriter_bytes(res) -> str:
+    buf = io.StringIO(newline="")
+    writer = csv.DictWriter(buf, fieldnames=CSV_COLUMNS)
+    writer.writeheader()
+    writer.writerows(res.rows())
+    return buf.getvalue()
+
+
+def test_csv_writer_gives_the_bytes_of_the_row_writer(manchester_300, tmp_path):
+    y = np.concatenate([np.linspace(-0.012, 0.012, 97), [0.09, -0.0]])  # multi-point, flange, no rail
+    res = solve_static(manchester_300, y, np.linspace(-0.01, 0.01, len(y)), WINDOWED)
+    assert np.any(res.n_contacts > 1) and np.any(res.status == STATUS_NO_CONTACT)
+    path = res.write_csv(tmp_path / "out.csv")
+    assert path.read_bytes().decode() == _dictwriter_bytes(res)
