@@ -791,7 +791,8 @@ def candidate_span(cm: ti.template(), w: ti.template(), dmin: ti.f64, approach: 
             pz_s = pz
             l_s = zc + pz - z_top - dmin
         u_new = 0.0
-        if use_a == 1 and use_s == 1:
+        # U_{s-1} only matters to a point whose L exceeds thresh (the others are looked up anyway).
+        if use_a == 1 and use_s == 1 and (la > thresh or l_s > thresh):
             dq_s = ti.abs(q_s - qa)
             if dq_s > WINDOW_LATERAL_REACH:
                 u_new = BIG
