@@ -1562,21 +1562,30 @@ def kernel_static_contact(
                             )
                             distance_out[b, k, i] = g
                             distance_y_out[b, k, i] = y + py
-                    if half == 0:
-                        wheel_contacts(
-                            cm, contact_out, side_out, w, rf, status != STATUS_NO_CONTACT, search.single_point,
-                            i_fin[k], t_fin[k], dmin, approach, search.eps_s,
-                        )
-                    elif missed == 0:
+                    # What wheel_contacts does, with one call site of side_contacts for both searches
+                    # (compile time): the exhaustive search scans every point, the windowed one the
+                    # candidate span, after its global check.
+                    if missed == 0:
                         count = 0
                         overflow = 0
                         if status != STATUS_NO_CONTACT:
-                            g_at = point_gap(cm, w, rf, i_fin[k], zc0, axle)
-                            thresh = ti.max(approach, g_at - dmin) + PRUNE_MARGIN
-                            lo, hi, i_global = candidate_span(cm, w, dmin, approach, thresh)
-                            if i_global != i_fin[k]:
-                                missed = 1
-                            elif lo <= hi:
+                            lo = 0
+                            hi = cm.wheel.shape[2] - 1
+                            scan = 1
+                            if search.single_point == 1:
+                                write_contact(cm, contact_out, w, rf, 0, i_fin[k], t_fin[k], 0.0)
+                                count = 1
+                                scan = 0
+                            elif half > 0:
+                                g_at = point_gap(cm, w, rf, i_fin[k], zc0, axle)
+                                thresh = ti.max(approach, g_at - dmin) + PRUNE_MARGIN
+                                lo, hi, i_global = candidate_span(cm, w, dmin, approach, thresh)
+                                if i_global != i_fin[k]:
+                                    missed = 1
+                                    scan = 0
+                                elif lo > hi:
+                                    scan = 0
+                            if scan == 1:
                                 count, overflow = side_contacts(cm, contact_out, w, rf, dmin, approach, search.eps_s, None, lo, hi)
                         store_side_outputs(contact_out, side_out, w, count, overflow)
                 if missed == 1:
