@@ -1508,9 +1508,10 @@ def kernel_static_contact(
 
     search.window_half = 0: the exhaustive search (every wheel point at every roll evaluation,
     :func:`side_contacts` over every point). > 0: the windowed search: solve_roll's windowed
-    iteration, then :func:`side_contacts_pruned`, whose discrete minimum over all points must be
-    the one the iteration ended on (the global check); a pose that fails it, or whose iteration
-    did not end with status OK, is solved again exhaustively (docs/geometry.md, "Windowed search").
+    iteration, then :func:`candidate_span`, whose discrete minimum over all points must be the one
+    the iteration ended on (the global check), and side_contacts over the span; a pose that fails
+    the check, or whose iteration did not end with status OK, is solved again exhaustively
+    (docs/geometry.md, "Windowed search").
     """
     n_sets = cm.wheel.shape[0]
     n_app = approach_in.shape[0]
