@@ -20,9 +20,8 @@ from taichi_wr.geometry import ContactOptions, StaticContactResult, solve_static
 from taichi_wr.io import build_model, contact_options, make_model
 from taichi_wr.scene import Scene
 
-#: Poses per kernel launch when a progress bar is shown. 4096: a launch of 512 ran ~5 % slower
-#: per pose (launch and copy overheads; before block_dim=1 it also ran on one thread only), and the
-#: bar still moves every second or so.
+#: Poses per kernel launch when a progress bar is shown. 4096 (was 512): fewer launches and result
+#: copies per pose, and the bar still moves every second or so.
 CHUNK = 4096
 
 
