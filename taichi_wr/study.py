@@ -20,8 +20,9 @@ from taichi_wr.geometry import ContactOptions, StaticContactResult, solve_static
 from taichi_wr.io import build_model, contact_options, make_model
 from taichi_wr.scene import Scene
 
-#: Poses per kernel launch when a progress bar is shown.
-CHUNK = 512
+#: Poses per kernel launch when a progress bar is shown. 4096 (was 512): fewer launches and result
+#: copies per pose, and the bar still moves every second or so.
+CHUNK = 4096
 
 
 def _strict_float(text) -> float:
@@ -148,6 +149,7 @@ def concatenate_results(model, parts) -> StaticContactResult:
         valid=cat("valid"),
         distance=cat("distance") if first.distance is not None else None,
         distance_y=cat("distance_y") if first.distance_y is not None else None,
+        resolved=cat("resolved") if first.resolved is not None else None,
     )
     return out
 
