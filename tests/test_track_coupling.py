@@ -163,6 +163,29 @@ def test_fused_steps_equal_single_step_launches_on_the_flexible_track(flexible_s
     assert np.all(sim.world.to_numpy()[:, L.WORLD_STEPS] == k)
 
 
+def test_fused_loop_with_track_tables_equals_the_recurrence_bitwise(flexible_sim):
+    """SimulationOptions.track_tables (the table evaluation of the track's right-hand side, default)
+    against the per-sleeper recurrence: the same vehicle and track states and logs, bit for bit,
+    over 60 steps through a sleeper relabelling, multi- and single-point worlds."""
+    sim = flexible_sim
+    assert sim.options.track_tables
+    other = Simulation(sim.model, VehicleParameters(), sim.route, speeds=list(sim.speeds), distance=sim.distance,
+                       start=sim.start, options=replace(sim.options, track_tables=False), n_worlds=2, track=TRACK)
+    rng = np.random.default_rng(11)
+    q, qd = sim.initial_state()
+    q[:, D.wheelset_dof(0, D.WY)] += 0.003
+    tx, tv = _perturbed_track(sim, rng)
+    logs, states = [], []
+    for s in (sim, other):
+        s.reset(q, qd, tx, tv)
+        logs.append(s.launch(60))
+        states.append(_state(s))
+    for name, a, b in zip(("q", "qd", "qdd_prev", "tx", "tv", "ta_prev"), *states):
+        np.testing.assert_array_equal(a, b, err_msg=name)
+    np.testing.assert_array_equal(logs[0], logs[1])
+    assert np.abs(states[0][3] - tx).max() > 1e-7  # the track moved
+
+
 def test_batch_equals_single_world_runs_on_the_flexible_track(flexible_sim):
     """Two worlds (multi- and single-point) in one launch == each world alone, bitwise."""
     sim = flexible_sim

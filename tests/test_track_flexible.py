@@ -134,6 +134,59 @@ def test_taichi_matches_numpy(per_world):
         )
 
 
+@pytest.mark.parametrize(
+    "params",
+    [
+        SMALL,  # NS = 20 (five blocks of four slots), NV = 20, NL = 16 < NT = 30
+        replace(SMALL, section_length=13.2, n_vertical=23, n_lateral=25, n_torsion=17),  # NS = 22, ragged blocks
+        replace(SMALL, section_length=3.0, n_vertical=5, n_lateral=1, n_torsion=2),  # NS = 5, one mode
+    ],
+    ids=["small", "ragged", "tiny"],
+)
+def test_table_evaluation_equals_the_recurrence_bitwise(params):
+    """The table evaluation of the time loop (track_accelerations_tab_ti) gives the per-sleeper
+    recurrence's bits: the same terms summed in the same order (docs/track.md "Cost"), including
+    unloaded wheel slots, loads at the section ends and per-world parameter rows."""
+    K = _kernels()
+    w = 5
+    rows = [replace(params, pad_kv=6.5e7 * (1 + 0.1 * i)) for i in range(w)]
+    tp = F.pack_track(rows)
+    x, xd, loads, shift = _random_inputs(params, w, seed=7)
+    loads[1, 2:] = 0.0  # the other section's wheelsets: zero loads at x = 0
+    loads[1, 2:, :, F.LOAD_X] = 0.0
+    loads[2, 0, :, F.LOAD_X] = params.section_length
+    shift[3] = 0.0
+    tables = K.track_accelerations_taichi(tp, x, xd, loads, shift, tables=True)
+    recurrence = K.track_accelerations_taichi(tp, x, xd, loads, shift, tables=False)
+    np.testing.assert_array_equal(tables, recurrence)
+    ref = R.track_accelerations_numpy(tp, x, xd, loads, shift)
+    for name, sl in _blocks(params.layout).items():
+        np.testing.assert_allclose(tables[:, sl], ref[:, sl], rtol=0, atol=_TWIN_RTOL * np.abs(ref[:, sl]).max(),
+                                   err_msg=f"mismatch: {name}")
+
+
+def test_stepping_with_tables_equals_the_recurrence_bitwise():
+    """600 steps at 100 km/h (three sleeper relabellings) under a moving wheelset's loads: the same
+    states and history with either evaluation."""
+    K = _kernels()
+    tp = F.pack_track(SMALL)
+    z = np.zeros((2, SMALL.layout.n_dof))
+    loads = np.repeat(_wheelset_loads(SMALL, fy=-2e4)[None], 2, axis=0)
+    runs = [K.step_track_taichi(tp, z, z, z, loads, 1e-4, 600, speed=27.8, distance=[0.0, 0.31], first=True,
+                                tables=tables) for tables in (True, False)]
+    for a, b in zip(*runs):
+        np.testing.assert_array_equal(a, b)
+    assert np.abs(runs[0][0]).max() > 1e-5  # the track moved
+
+
+def test_scratch_blocks_cover_the_table_layout():
+    """scratch_blocks = the sine table in both orders (modes and points padded to fours) and the
+    generalised loads (docs/track.md "Cost")."""
+    for p, expected in ((SMALL, 8 * 8 * 7 + 6 * 6), (replace(SMALL, section_length=13.2, n_vertical=23, n_lateral=25,
+                                                            n_torsion=17), 8 * 7 * 8 + 6 * 7)):
+        assert p.layout.scratch_blocks == expected
+
+
 def test_rail_state_and_support_shift_match_numpy():
     K = _kernels()
     tp = F.pack_track(SMALL)

@@ -14,7 +14,9 @@ The track arrays live in the argpack :data:`SimTrack` (member names distinct fro
 argpacks of the kernel, taichi 1.7.4): ``track_par`` (1, N_TRACK_PARAMS) (a (1, 1) dummy on the
 rigid track: :func:`flexible_on` is then false and nothing here runs), ``tx``, ``tv``, ``ta``,
 ``ta_prev`` (T, N_TRACK) with T = W n_sections (row w n_sections + j: section j of world w), and
-``track_loads`` (T, 4, 2, LOAD_NCOL).
+``track_loads`` (T, 4, 2, LOAD_NCOL) and ``track_scr`` (T, TrackLayout.scratch_blocks) of vec4, the
+scratch of the table evaluation of the track's right-hand side (a (1, 1) one selects the
+per-sleeper recurrence evaluation, which gives the same bits: SimulationOptions.track_tables).
 
 No ``from __future__ import annotations``: Taichi reads the annotations as objects.
 """
@@ -25,7 +27,13 @@ from taichi_wr.geometry._kernels import side_sign
 from taichi_wr.layout import GRID_PIVOT_Q, GRID_PIVOT_Z
 from taichi_wr.sim._kernels import zhai_update
 from taichi_wr.track import flexible as F
-from taichi_wr.track._flexible_kernels import rail_roll_moment_ti, rail_state_at_ti, shift_supports_ti, track_accelerations_ti
+from taichi_wr.track._flexible_kernels import (
+    rail_roll_moment_ti,
+    rail_state_at_ti,
+    shift_supports_ti,
+    track_accelerations_tab_ti,
+    track_accelerations_ti,
+)
 from taichi_wr.types import C_FORCE_Y, C_FORCE_Z, C_NORMAL_FORCE, C_X, C_Y, C_Z, MAX_CONTACTS, RAIL_DY, RAIL_DZ, S_NCONT
 from taichi_wr.vehicle import dofs as D
 from taichi_wr.vehicle import params as P
@@ -33,9 +41,11 @@ from taichi_wr.vehicle._kernels import body_station_ti
 
 _ND2 = ti.types.ndarray(dtype=ti.f64, ndim=2)
 _ND4 = ti.types.ndarray(dtype=ti.f64, ndim=4)
+_ND2V4 = ti.types.ndarray(dtype=ti.types.vector(4, ti.f64), ndim=2)
 
 #: Track state and scratch of the time loop (see the module docstring).
-SimTrack = ti.types.argpack(track_par=_ND2, tx=_ND2, tv=_ND2, ta=_ND2, ta_prev=_ND2, track_loads=_ND4)
+SimTrack = ti.types.argpack(track_par=_ND2, tx=_ND2, tv=_ND2, ta=_ND2, ta_prev=_ND2, track_loads=_ND4,
+                            track_scr=_ND2V4)
 
 
 @ti.func
@@ -150,9 +160,14 @@ def track_rhs(cm: ti.template(), track: ti.template(), vp: ti.template(), q: ti.
             track.track_loads[row, a, k, F.LOAD_FZ] = fz
             track.track_loads[row, a, k, F.LOAD_MX] = mx
             track.track_loads[row, a, k, F.LOAD_X] = xl
+    tables = track.track_scr.shape[1] > 1
     for j in range(nsec):
         d, _ = section_bays(track, vp, w, j, nsec, s)
-        track_accelerations_ti(track.track_par, track.tx, track.tv, track.track_loads, d, w * nsec + j, track.ta)
+        if tables:
+            track_accelerations_tab_ti(track.track_par, track.tx, track.tv, track.track_loads, d, w * nsec + j,
+                                       track.track_scr, track.ta)
+        else:
+            track_accelerations_ti(track.track_par, track.tx, track.tv, track.track_loads, d, w * nsec + j, track.ta)
 
 
 @ti.func

@@ -67,6 +67,10 @@ class SimulationOptions:
             between full scans only the points whose gap was within the skin are evaluated, with a
             rescan rule that keeps the results those of the full scan
             (geometry._kernels.wheel_contacts_window; the skin changes the work, not the results).
+        track_tables: on a flexible track, evaluate its right-hand side by the per-step sine tables
+            (``track._flexible_kernels.track_accelerations_tab_ti``, default) or by the per-sleeper
+            recurrence (``track_accelerations_ti``, the first implementation): the same bits, the
+            tables at about half the cost (docs/track.md "Cost"); False is for benchmarks and tests.
     """
 
     dt: float = 1.0e-4
@@ -78,6 +82,7 @@ class SimulationOptions:
     psi: float = 0.5
     phi: float = 0.5
     window_skin: float = 1.25e-4
+    track_tables: bool = True
 
     def __post_init__(self):
         if not (math.isfinite(self.dt) and 1e-6 <= self.dt <= 1e-3):
@@ -349,13 +354,17 @@ class Simulation:
         self._work = _step.SimWork(**self._work_arrays)
         if self.track is None:  # (1, 1) dummies: the kernel's flexible_on() is false
             self._track_arrays = {"track_par": nd(1, 1), "tx": nd(1, 1), "tv": nd(1, 1), "ta": nd(1, 1),
-                                  "ta_prev": nd(1, 1), "track_loads": nd(1, 1, 1, 1)}
+                                  "ta_prev": nd(1, 1), "track_loads": nd(1, 1, 1, 1),
+                                  "track_scr": ti.Vector.ndarray(4, ti.f64, (1, 1))}
         else:
             from taichi_wr.track.flexible import LOAD_NCOL, pack_track  # noqa: PLC0415
 
             rows, n = W * self.track.n_sections, self.track.layout.n_dof
+            # the table evaluation's scratch (rows, scratch_blocks) of vec4; (1, 1) selects the recurrence
+            scr = (rows, self.track.layout.scratch_blocks) if o.track_tables else (1, 1)
             self._track_arrays = {"track_par": up(pack_track(self.track)), "tx": nd(rows, n), "tv": nd(rows, n),
-                                  "ta": nd(rows, n), "ta_prev": nd(rows, n), "track_loads": nd(rows, 4, 2, LOAD_NCOL)}
+                                  "ta": nd(rows, n), "ta_prev": nd(rows, n), "track_loads": nd(rows, 4, 2, LOAD_NCOL),
+                                  "track_scr": ti.Vector.ndarray(4, ti.f64, scr)}
         self._track = _step.SimTrack(**self._track_arrays)
         self._ctl = {}
 
@@ -555,7 +564,7 @@ class Simulation:
         and the rail states under the wheels (4W, 2, 6); empty on the rigid track."""
         if self.track is None:
             return {}
-        out = {name: arr.to_numpy() for name, arr in self._track_arrays.items() if name != "track_par"}
+        out = {name: arr.to_numpy() for name, arr in self._track_arrays.items() if name not in ("track_par", "track_scr")}
         out["rail_state"] = self._work_arrays["rail_state"].to_numpy()
         return out
 

@@ -36,6 +36,7 @@ from taichi_wr.track import reference as R
 
 vec2 = ti.types.vector(2, ti.f64)
 vec3 = ti.types.vector(3, ti.f64)
+vec4 = ti.types.vector(4, ti.f64)
 vec6 = ti.types.vector(6, ti.f64)
 
 #: Columns of the history recorded by the stepping test kernel, last axis of ``hist``.
@@ -57,6 +58,26 @@ def _sizes(tp: ti.template(), v):
 
 
 @ti.func
+def _family_sums(x: ti.template(), xd: ti.template(), w, off, n, c1, s1):
+    """(sum_k sin((k + 1) a) x[w, off + k], the same of xd) over k < n; c1 = cos a, s1 = sin a.
+
+    The rotation recurrence of the support loop, one family at a time (no branch in the loop): the
+    same products and sums in the same order as one loop over all families, so the same bits.
+    """
+    ck = c1
+    sk = s1
+    sx = 0.0
+    sv = 0.0
+    for k in range(n):
+        sx += sk * x[w, off + k]
+        sv += sk * xd[w, off + k]
+        c_next = ck * c1 - sk * s1
+        sk = sk * c1 + ck * s1
+        ck = c_next
+    return sx, sv
+
+
+@ti.func
 def rail_state_at_ti(tp: ti.template(), x: ti.template(), xd: ti.template(), w, side, xpos):
     """(dy, dz, roll, vy, vz, roll rate) of rail ``side`` of world w at xpos [m, section frame].
 
@@ -66,31 +87,17 @@ def rail_state_at_ti(tp: ti.template(), x: ti.template(), xd: ti.template(), w, 
     # Data in: x, xd (W, N_TRACK); w, side (0 left, 1 right), xpos [m]
     v = w % tp.shape[0]
     nv, nl, nt, ns = _sizes(tp, v)
-    nmax = ti.max(nv, ti.max(nl, nt))
     base = side * (nv + nl + nt)
     a = tp[v, F.T_WAVE] * xpos
     c1 = ti.cos(a)
     s1 = ti.sin(a)
-    ck = c1
-    sk = s1
-    out = vec6(0.0)
-    for k in range(nmax):
-        if k < nv:
-            out[1] += sk * x[w, base + k]
-            out[4] += sk * xd[w, base + k]
-        if k < nl:
-            out[0] += sk * x[w, base + nv + k]
-            out[3] += sk * xd[w, base + nv + k]
-        if k < nt:
-            out[2] += sk * x[w, base + nv + nl + k]
-            out[5] += sk * xd[w, base + nv + nl + k]
-        c_next = ck * c1 - sk * s1
-        sk = sk * c1 + ck * s1
-        ck = c_next
+    z, vz = _family_sums(x, xd, w, base, nv, c1, s1)
+    y, vy = _family_sums(x, xd, w, base + nv, nl, c1, s1)
+    t, vt = _family_sums(x, xd, w, base + nv + nl, nt, c1, s1)
     nb = tp[v, F.T_NORM_B]
     ntor = tp[v, F.T_NORM_T]
     # Data out: vec6
-    return vec6(nb * out[0], nb * out[1], ntor * out[2], nb * out[3], nb * out[4], ntor * out[5])
+    return vec6(nb * y, nb * z, ntor * t, nb * vy, nb * vz, ntor * vt)
 
 
 @ti.func
@@ -170,8 +177,51 @@ def pad_force_ti(tp: ti.template(), x: ti.template(), xd: ti.template(), w, i, s
 
 
 @ti.func
-def _add_point_load(tp: ti.template(), w, v, base, c1, s1, load, xdd: ti.template()):
-    """xdd[w, base + modes] += norm * load_family * sin(k a): load = (F_y, F_z, M_x) on one rail."""
+def _support_accelerations(tp: ti.template(), x: ti.template(), xd: ti.template(), w, v, i, fy, fz, mx,
+                           xdd: ti.template()):
+    """Accelerations of sleeper slot i and its two ballast blocks, given the pad forces ON THE RAILS
+    (fy, fz, mx: vec2 left, right) at that slot."""
+    nv, nl, nt, ns = _sizes(tp, v)
+    s_off = 2 * (nv + nl + nt)
+    b_off = s_off + 3 * ns
+    b = tp[v, F.T_SEAT]
+    so = s_off + 3 * i
+    zs = x[w, so + F.SLEEPER_Z]
+    ts = x[w, so + F.SLEEPER_ROLL]
+    vzs = xd[w, so + F.SLEEPER_Z]
+    vts = xd[w, so + F.SLEEPER_ROLL]
+    fz_s = 0.0
+    fy_s = 0.0
+    mx_s = 0.0
+    for r in ti.static(range(2)):
+        sigma = 1.0 - 2.0 * r
+        bo = b_off + 2 * i + r
+        seat = zs + sigma * b * ts
+        vseat = vzs + sigma * b * vts
+        # ballast on the sleeper at this rail seat
+        fb = -(tp[v, F.T_KBV] * (seat - x[w, bo]) + tp[v, F.T_CBV] * (vseat - xd[w, bo]))
+        fz_s += -fz[r] + fb
+        fy_s += -fy[r]
+        mx_s += -(sigma * b * fz[r]) - mx[r] + sigma * b * fb
+        # ballast block: sleeper, subgrade, shear to the neighbours under the same rail
+        fbal = -fb - (tp[v, F.T_KF] * x[w, bo] + tp[v, F.T_CF] * xd[w, bo])
+        kw = tp[v, F.T_KW]
+        cw = tp[v, F.T_CW]
+        if i > 0:
+            fbal -= kw * (x[w, bo] - x[w, bo - 2]) + cw * (xd[w, bo] - xd[w, bo - 2])
+        if i < ns - 1:
+            fbal += kw * (x[w, bo + 2] - x[w, bo]) + cw * (xd[w, bo + 2] - xd[w, bo])
+        xdd[w, bo] = fbal / tp[v, F.T_MB]
+    fy_s -= 2.0 * (tp[v, F.T_KBL] * x[w, so + F.SLEEPER_Y] + tp[v, F.T_CBL] * xd[w, so + F.SLEEPER_Y])
+    xdd[w, so + F.SLEEPER_Z] = fz_s / tp[v, F.T_MS]
+    xdd[w, so + F.SLEEPER_Y] = fy_s / tp[v, F.T_MS]
+    xdd[w, so + F.SLEEPER_ROLL] = mx_s / tp[v, F.T_IS]
+
+
+@ti.func
+def _add_point_load_all(tp: ti.template(), w, v, base, c1, s1, load, xdd: ti.template()):
+    """The recurrence evaluation's point load: one loop over all families with a branch per family
+    and mode (kept as it was, for the side-by-side comparison of the two evaluations)."""
     nv, nl, nt, ns = _sizes(tp, v)
     nmax = ti.max(nv, ti.max(nl, nt))
     gz = tp[v, F.T_NORM_B] * load[1]
@@ -236,7 +286,7 @@ def track_accelerations_ti(
         for r in range(2):
             ang = wave * loads[w, a, r, F.LOAD_X]
             load = vec3(loads[w, a, r, F.LOAD_FY], loads[w, a, r, F.LOAD_FZ], loads[w, a, r, F.LOAD_MX])
-            _add_point_load(tp, w, v, r * nr, ti.cos(ang), ti.sin(ang), load, xdd)
+            _add_point_load_all(tp, w, v, r * nr, ti.cos(ang), ti.sin(ang), load, xdd)
     # 3. Supports, sleeper by sleeper: pads on the rails and the sleeper, ballast, subgrade, shear
     b = tp[v, F.T_SEAT]
     e = tp[v, F.T_PAD_DEPTH]
@@ -247,39 +297,267 @@ def track_accelerations_ti(
         c1 = ti.cos(ang)
         s1 = ti.sin(ang)
         for r in ti.static(range(2)):
-            _add_point_load(tp, w, v, r * nr, c1, s1, vec3(fy[r], fz[r], mx[r] + e * fy[r]), xdd)
-        so = s_off + 3 * i
-        zs = x[w, so + F.SLEEPER_Z]
-        ts = x[w, so + F.SLEEPER_ROLL]
-        vzs = xd[w, so + F.SLEEPER_Z]
-        vts = xd[w, so + F.SLEEPER_ROLL]
-        fz_s = 0.0
-        fy_s = 0.0
-        mx_s = 0.0
-        for r in ti.static(range(2)):
-            sigma = 1.0 - 2.0 * r
-            bo = b_off + 2 * i + r
-            seat = zs + sigma * b * ts
-            vseat = vzs + sigma * b * vts
-            # ballast on the sleeper at this rail seat
-            fb = -(tp[v, F.T_KBV] * (seat - x[w, bo]) + tp[v, F.T_CBV] * (vseat - xd[w, bo]))
-            fz_s += -fz[r] + fb
-            fy_s += -fy[r]
-            mx_s += -(sigma * b * fz[r]) - mx[r] + sigma * b * fb
-            # ballast block: sleeper, subgrade, shear to the neighbours under the same rail
-            fbal = -fb - (tp[v, F.T_KF] * x[w, bo] + tp[v, F.T_CF] * xd[w, bo])
-            kw = tp[v, F.T_KW]
-            cw = tp[v, F.T_CW]
-            if i > 0:
-                fbal -= kw * (x[w, bo] - x[w, bo - 2]) + cw * (xd[w, bo] - xd[w, bo - 2])
-            if i < ns - 1:
-                fbal += kw * (x[w, bo + 2] - x[w, bo]) + cw * (xd[w, bo + 2] - xd[w, bo])
-            xdd[w, bo] = fbal / tp[v, F.T_MB]
-        fy_s -= 2.0 * (tp[v, F.T_KBL] * x[w, so + F.SLEEPER_Y] + tp[v, F.T_CBL] * xd[w, so + F.SLEEPER_Y])
-        xdd[w, so + F.SLEEPER_Z] = fz_s / tp[v, F.T_MS]
-        xdd[w, so + F.SLEEPER_Y] = fy_s / tp[v, F.T_MS]
-        xdd[w, so + F.SLEEPER_ROLL] = mx_s / tp[v, F.T_IS]
+            _add_point_load_all(tp, w, v, r * nr, c1, s1, vec3(fy[r], fz[r], mx[r] + e * fy[r]), xdd)
+        _support_accelerations(tp, x, xd, w, v, i, fy, fz, mx, xdd)
     # Data out: xdd[w, :]
+
+
+@ti.func
+def _scratch_offsets(nm, ns):
+    """(nmb, ncb, tt0, g0) of one section's scratch row of vec4 (flexible.TrackLayout.scratch_blocks).
+
+    nmb = ceil(NM / 4) blocks of four modes, ncb = 2 + ceil(NS / 4) blocks of four table points:
+    point j = 4 r + a the wheel load of wheelset a on rail r (blocks 0, 1), j = 8 + i sleeper slot
+    i (i < NS; padding points have angle 0, so zero sines). The sine table T[k, j] =
+    sin((k + 1) a_j), k < 4 nmb, is stored twice: at k ncb + j // 4 (lanes: four points) and at
+    tt0 + j nmb + k // 4 (lanes: four modes). The generalised loads at g0 + (3 r + family)
+    (ncb - 1) + jb: block jb = 0 the four wheel loads on rail r, jb = 1 + i // 4 the pads of the
+    slots (vertical: norm F_z, lateral: norm F_y, torsion: norm_T (M_x + e F_y) for a pad,
+    norm_T M_x for a wheel).
+    """
+    nmb = (nm + 3) // 4
+    ncb = 2 + (ns + 3) // 4
+    tt0 = 4 * nmb * ncb
+    g0 = tt0 + 4 * ncb * nmb
+    return nmb, ncb, tt0, g0
+
+
+@ti.func
+def _rotate(ck, sk, c1, s1):
+    """(cos, sin)((k + 2) a) from (cos, sin)((k + 1) a) and (cos, sin) a: the recurrence's step."""
+    return ck * c1 - sk * s1, sk * c1 + ck * s1
+
+
+@ti.func
+def _sine_block(scr: ti.template(), w, tt0, nmb, ncb, jb, ang):
+    """T[k, 4 jb + c] = sin((k + 1) ang[c]), c < 4, k < 4 nmb: four rotation recurrences side by
+    side (the per-sleeper evaluation's recurrence and bits), four modes per loop turn so that both
+    orders of the table are stored a vec4 at a time."""
+    c1 = ti.cos(ang)
+    s1 = ti.sin(ang)
+    ck = c1
+    sk = s1
+    for kb in range(nmb):
+        s_0 = sk
+        ck, sk = _rotate(ck, sk, c1, s1)
+        s_1 = sk
+        ck, sk = _rotate(ck, sk, c1, s1)
+        s_2 = sk
+        ck, sk = _rotate(ck, sk, c1, s1)
+        s_3 = sk
+        ck, sk = _rotate(ck, sk, c1, s1)
+        scr[w, (4 * kb + 0) * ncb + jb] = s_0
+        scr[w, (4 * kb + 1) * ncb + jb] = s_1
+        scr[w, (4 * kb + 2) * ncb + jb] = s_2
+        scr[w, (4 * kb + 3) * ncb + jb] = s_3
+        for c in ti.static(range(4)):
+            scr[w, tt0 + (4 * jb + c) * nmb + kb] = vec4(s_0[c], s_1[c], s_2[c], s_3[c])
+
+
+@ti.func
+def _rail_fields_block(x: ti.template(), xd: ti.template(), w, off, n, nr, scr: ti.template(), jb, ncb):
+    """Unnormalised modal sums of one family at the four table points of block jb: sum_k T[k, j]
+    q_k over the n modes at off (left rail) and off + nr (right rail): (left x, left xd, right x,
+    right xd), each a vec4 over the points, k ascending (the per-sleeper evaluation's order and
+    bits). Only loads in the loop."""
+    lx = vec4(0.0)
+    lv = vec4(0.0)
+    rx = vec4(0.0)
+    rv = vec4(0.0)
+    for k in range(n):
+        sk = scr[w, k * ncb + jb]
+        lx += sk * x[w, off + k]
+        lv += sk * xd[w, off + k]
+        rx += sk * x[w, off + nr + k]
+        rv += sk * xd[w, off + nr + k]
+    return lx, lv, rx, rv
+
+
+@ti.func
+def _free_term(cw, wave, zeta2, k, family: ti.template(), q, qd):
+    """-omega_k^2 q - 2 zeta omega_k q' of mode k (0-based) of a family (the per-sleeper evaluation's
+    arithmetic): omega = cw (wave (k + 1))^2 for bending, cw wave (k + 1) for torsion."""
+    om = 0.0
+    if ti.static(family == F.FAMILY_TORSION):
+        om = cw * wave * ti.cast(k + 1, ti.f64)
+    else:
+        kw = wave * ti.cast(k + 1, ti.f64)
+        om = cw * kw * kw
+    return -(om * om) * q - (zeta2 * om) * qd
+
+
+@ti.func
+def _modal_loads(tp: ti.template(), x: ti.template(), xd: ti.template(), w, v, off, n, family: ti.template(),
+                 scr: ti.template(), xdd: ti.template()):
+    """xdd of one family's n modes on both rails (at off and off + NR): the free term, plus the four
+    wheel loads, plus the pads of the slots in order (the per-sleeper evaluation's terms and order),
+    four modes side by side (independent sums, lanes of a vec4), one store per mode, only loads in
+    the inner loops."""
+    nv, nl, nt, ns = _sizes(tp, v)
+    nm = ti.max(nv, ti.max(nl, nt))
+    nr = nv + nl + nt
+    nmb, ncb, tt0, g0 = _scratch_offsets(nm, ns)
+    wave = tp[v, F.T_WAVE]
+    zeta2 = 2.0 * tp[v, F.T_ZETA]
+    cw = 0.0
+    if ti.static(family == F.FAMILY_VERTICAL):
+        cw = tp[v, F.T_C_V]
+    elif ti.static(family == F.FAMILY_LATERAL):
+        cw = tp[v, F.T_C_L]
+    else:
+        cw = tp[v, F.T_C_T]
+    gl = g0 + family * (ncb - 1)  # the left rail's load blocks of this family
+    gr = g0 + (3 + family) * (ncb - 1)
+    for kb in range((n + 3) // 4):
+        k0 = 4 * kb
+        acc_l = vec4(0.0)
+        acc_r = vec4(0.0)
+        for c in ti.static(range(4)):
+            if k0 + c < n:
+                acc_l[c] = _free_term(cw, wave, zeta2, k0 + c, family, x[w, off + k0 + c], xd[w, off + k0 + c])
+                acc_r[c] = _free_term(cw, wave, zeta2, k0 + c, family, x[w, off + nr + k0 + c],
+                                      xd[w, off + nr + k0 + c])
+        g_l = scr[w, gl]
+        g_r = scr[w, gr]
+        for a in ti.static(range(F.N_WHEELSETS)):
+            acc_l += g_l[a] * scr[w, tt0 + a * nmb + kb]
+            acc_r += g_r[a] * scr[w, tt0 + (4 + a) * nmb + kb]
+        for sb in range(ncb - 2):
+            g_l = scr[w, gl + 1 + sb]
+            g_r = scr[w, gr + 1 + sb]
+            for c in ti.static(range(4)):
+                i = 4 * sb + c
+                if i < ns:
+                    sk = scr[w, tt0 + (8 + i) * nmb + kb]
+                    acc_l += g_l[c] * sk
+                    acc_r += g_r[c] * sk
+        for c in ti.static(range(4)):
+            if k0 + c < n:
+                xdd[w, off + k0 + c] = acc_l[c]
+                xdd[w, off + nr + k0 + c] = acc_r[c]
+
+
+@ti.func
+def track_accelerations_tab_ti(
+    # Model
+    tp: ti.template(),
+    # Data in
+    x: ti.template(),
+    xd: ti.template(),
+    loads: ti.template(),
+    shift,
+    w,
+    # Data out
+    scr: ti.template(),
+    xdd: ti.template(),
+):
+    """:func:`track_accelerations_ti` by tables: the same xdd[w, :], bit for bit, at lower cost.
+
+    scr (W, flexible.TrackLayout.scratch_blocks) of vec4 is scratch (row w overwritten). The same
+    terms in the same order as the per-sleeper evaluation, regrouped so that (a) no loop over the
+    modes stores into an array (taichi reloads an ndarray's pointer and shape after every store
+    into any array) and (b) four independent sums run side by side as the lanes of a vec4 (the
+    loops are latency-bound otherwise): (1) the sine table of the 8 wheel-load points and the NS
+    sleeper slots, T[k, j] = sin((k + 1) a_j), by the same rotation recurrence, each sine once per
+    step (the per-sleeper evaluation computes each twice, for the pad and for its load); (2) four
+    slots at a time the 12 rail fields at the slots (family by family, no branch per mode), then
+    slot by slot the pad forces, the sleeper and ballast accelerations and the pads' generalised
+    loads; (3) four modes at a time the free term, the wheel loads and the pad loads.
+    """
+    v = w % tp.shape[0]
+    nv, nl, nt, ns = _sizes(tp, v)
+    nm = ti.max(nv, ti.max(nl, nt))
+    nr = nv + nl + nt
+    wave = tp[v, F.T_WAVE]
+    nmb, ncb, tt0, g0 = _scratch_offsets(nm, ns)
+    nb = tp[v, F.T_NORM_B]
+    ntor = tp[v, F.T_NORM_T]
+    ls = tp[v, F.T_SPACING]
+    # 1. The sine table (the slots move every step: x_i = (i + 1) l_s - d) and the wheel loads' G
+    for r in ti.static(range(2)):
+        ang = vec4(0.0)
+        gz = vec4(0.0)
+        gy = vec4(0.0)
+        gt = vec4(0.0)
+        for a in ti.static(range(F.N_WHEELSETS)):
+            ang[a] = wave * loads[w, a, r, F.LOAD_X]
+            gz[a] = nb * loads[w, a, r, F.LOAD_FZ]
+            gy[a] = nb * loads[w, a, r, F.LOAD_FY]
+            gt[a] = ntor * loads[w, a, r, F.LOAD_MX]
+        g = g0 + 3 * r * (ncb - 1)
+        scr[w, g] = gz
+        scr[w, g + (ncb - 1)] = gy
+        scr[w, g + 2 * (ncb - 1)] = gt
+        _sine_block(scr, w, tt0, nmb, ncb, r, ang)
+    for sb in range(ncb - 2):
+        ang = vec4(0.0)
+        for c in ti.static(range(4)):
+            i = 4 * sb + c
+            if i < ns:
+                ang[c] = wave * (ls * ti.cast(i + 1, ti.f64) - shift)
+        _sine_block(scr, w, tt0, nmb, ncb, 2 + sb, ang)
+    # 2. Four slots at a time: rail fields; then slot by slot pads, sleeper, ballast, pad loads
+    b = tp[v, F.T_SEAT]
+    e = tp[v, F.T_PAD_DEPTH]
+    s_off = 2 * nr
+    for sb in range(ncb - 2):
+        zl, vzl, zr, vzr = _rail_fields_block(x, xd, w, 0, nv, nr, scr, 2 + sb, ncb)
+        yl, vyl, yr, vyr = _rail_fields_block(x, xd, w, nv, nl, nr, scr, 2 + sb, ncb)
+        tl, vtl, trr, vtrr = _rail_fields_block(x, xd, w, nv + nl, nt, nr, scr, 2 + sb, ncb)
+        gzl = vec4(0.0)
+        gyl = vec4(0.0)
+        gtl = vec4(0.0)
+        gzr = vec4(0.0)
+        gyr = vec4(0.0)
+        gtr = vec4(0.0)
+        for c in ti.static(range(4)):
+            i = 4 * sb + c
+            if i < ns:
+                z = vec2(zl[c], zr[c])
+                vz = vec2(vzl[c], vzr[c])
+                y = vec2(yl[c], yr[c])
+                vy = vec2(vyl[c], vyr[c])
+                t = vec2(tl[c], trr[c])
+                vt = vec2(vtl[c], vtrr[c])
+                so = s_off + 3 * i
+                zs = x[w, so + F.SLEEPER_Z]
+                ys = x[w, so + F.SLEEPER_Y]
+                ts = x[w, so + F.SLEEPER_ROLL]
+                vzs = xd[w, so + F.SLEEPER_Z]
+                vys = xd[w, so + F.SLEEPER_Y]
+                vts = xd[w, so + F.SLEEPER_ROLL]
+                fy = vec2(0.0)
+                fz = vec2(0.0)
+                mx = vec2(0.0)
+                for r in ti.static(range(2)):
+                    sigma = 1.0 - 2.0 * r
+                    tr = ntor * t[r]
+                    vtr = ntor * vt[r]
+                    dz = nb * z[r] - (zs + sigma * b * ts)
+                    dvz = nb * vz[r] - (vzs + sigma * b * vts)
+                    dy = nb * y[r] + e * tr - ys
+                    dvy = nb * vy[r] + e * vtr - vys
+                    fy[r] = -(tp[v, F.T_KPL] * dy + tp[v, F.T_CPL] * dvy)
+                    fz[r] = -(tp[v, F.T_KPV] * dz + tp[v, F.T_CPV] * dvz)
+                    mx[r] = -(tp[v, F.T_KPR] * (tr - ts) + tp[v, F.T_CPR] * (vtr - vts))
+                gzl[c] = nb * fz[0]
+                gyl[c] = nb * fy[0]
+                gtl[c] = ntor * (mx[0] + e * fy[0])
+                gzr[c] = nb * fz[1]
+                gyr[c] = nb * fy[1]
+                gtr[c] = ntor * (mx[1] + e * fy[1])
+                _support_accelerations(tp, x, xd, w, v, i, fy, fz, mx, xdd)
+        scr[w, g0 + 1 + sb] = gzl
+        scr[w, g0 + (ncb - 1) + 1 + sb] = gyl
+        scr[w, g0 + 2 * (ncb - 1) + 1 + sb] = gtl
+        scr[w, g0 + 3 * (ncb - 1) + 1 + sb] = gzr
+        scr[w, g0 + 4 * (ncb - 1) + 1 + sb] = gyr
+        scr[w, g0 + 5 * (ncb - 1) + 1 + sb] = gtr
+    # 3. Four modes at a time: free term + wheel loads + pad loads (slots in order), one store each
+    _modal_loads(tp, x, xd, w, v, 0, nv, F.FAMILY_VERTICAL, scr, xdd)
+    _modal_loads(tp, x, xd, w, v, nv, nl, F.FAMILY_LATERAL, scr, xdd)
+    _modal_loads(tp, x, xd, w, v, nv + nl, nt, F.FAMILY_TORSION, scr, xdd)
+    # Data out: xdd[w, :], scr[w, :] (scratch)
 
 
 @ti.func
@@ -337,6 +615,23 @@ def kernel_track_accelerations(
 
 
 @ti.kernel
+def kernel_track_accelerations_tab(
+    # Model
+    tp: ti.types.ndarray(dtype=ti.f64, ndim=2),
+    # Data in
+    x: ti.types.ndarray(dtype=ti.f64, ndim=2),
+    xd: ti.types.ndarray(dtype=ti.f64, ndim=2),
+    loads: ti.types.ndarray(dtype=ti.f64, ndim=4),
+    shift: ti.types.ndarray(dtype=ti.f64, ndim=1),
+    # Data out
+    scr: ti.types.ndarray(dtype=vec4, ndim=2),
+    xdd: ti.types.ndarray(dtype=ti.f64, ndim=2),
+):
+    for w in range(x.shape[0]):  # parallel over worlds
+        track_accelerations_tab_ti(tp, x, xd, loads, shift[w], w, scr, xdd)
+
+
+@ti.kernel
 def kernel_rail_state_at(
     # Model
     tp: ti.types.ndarray(dtype=ti.f64, ndim=2),
@@ -373,20 +668,25 @@ def kernel_step_track(
     # Model
     tp: ti.types.ndarray(dtype=ti.f64, ndim=2),
     dt: ti.f64,
-    speed: ti.types.ndarray(dtype=ti.f64, ndim=1),
     # Data in
     loads: ti.types.ndarray(dtype=ti.f64, ndim=4),
     n_steps: ti.i32,
     first: ti.i32,
-    # Data out (state, updated in place): X, V, A_{n-1}, distance s; scratch A_n; history
+    # Data out (state, updated in place): X, V, A_{n-1}, [speed, distance s]; scratch A_n and the
+    # table evaluation's scratch; history
     x: ti.types.ndarray(dtype=ti.f64, ndim=2),
     v: ti.types.ndarray(dtype=ti.f64, ndim=2),
     a_prev: ti.types.ndarray(dtype=ti.f64, ndim=2),
-    s: ti.types.ndarray(dtype=ti.f64, ndim=1),
+    motion: ti.types.ndarray(dtype=ti.f64, ndim=2),
     acc: ti.types.ndarray(dtype=ti.f64, ndim=2),
+    scr: ti.types.ndarray(dtype=vec4, ndim=2),
     hist: ti.types.ndarray(dtype=ti.f64, ndim=3),
 ):
-    """W tracks under constant loads, the section moving at speed[w]: n_steps Zhai steps per launch.
+    """W tracks under constant loads, the section moving at motion[w, 0]: n_steps Zhai steps per launch.
+
+    motion[w] = [speed m/s, distance s m] (s updated). scr (W, scratch_blocks) vec4: the table evaluation
+    (track_accelerations_tab_ti); a (1, 1) scr selects the recurrence evaluation
+    (track_accelerations_ti), which gives the same bits.
 
     The pattern of the fused time loop: A_n = f(X_n, V_n, d_n); Zhai update; s += V dt; relabel
     the supports when floor(s / l_s) grew. hist[w, k, H_*] records X_n's rail state under wheelset
@@ -403,9 +703,12 @@ def kernel_step_track(
             if first != 0 and k == 0:
                 p = 0.0
                 f = 0.0
-            bays = ti.floor(s[w] / ls)
-            d = s[w] - bays * ls
-            track_accelerations_ti(tp, x, v, loads, d, w, acc)
+            bays = ti.floor(motion[w, 1] / ls)
+            d = motion[w, 1] - bays * ls
+            if scr.shape[1] > 1:
+                track_accelerations_tab_ti(tp, x, v, loads, d, w, scr, acc)
+            else:
+                track_accelerations_ti(tp, x, v, loads, d, w, acc)
             # history of X_n
             x0 = loads[w, 0, 0, F.LOAD_X]
             left = rail_state_at_ti(tp, x, v, w, 0, x0)
@@ -431,8 +734,8 @@ def kernel_step_track(
                 x[w, j] = x_new
                 v[w, j] = v_new
                 a_prev[w, j] = a
-            s[w] += speed[w] * dt
-            moved = ti.cast(ti.floor(s[w] / ls) - bays, ti.i32)
+            motion[w, 1] += motion[w, 0] * dt
+            moved = ti.cast(ti.floor(motion[w, 1] / ls) - bays, ti.i32)
             if moved > 0:
                 shift_supports_ti(tp, x, w, moved)
                 shift_supports_ti(tp, v, w, moved)
@@ -443,12 +746,28 @@ def _c(arr, dtype=np.float64):
     return np.ascontiguousarray(np.asarray(arr, dtype=dtype))
 
 
-def track_accelerations_taichi(tp, state, state_dot, loads=None, shift=None):
-    """Taichi evaluation with the signature and result of reference.track_accelerations_numpy."""
+def _scratch(tp, n_rows, tables):
+    """The table evaluation's scratch (n_rows, scratch_blocks) of vec4, or the (1, 1) that selects
+    the recurrence evaluation."""
+    if not tables:
+        return np.zeros((1, 1, 4))
+    return np.zeros((n_rows, F.layout_of(tp).scratch_blocks, 4))
+
+
+def track_accelerations_taichi(tp, state, state_dot, loads=None, shift=None, *, tables=True):
+    """Taichi evaluation with the signature and result of reference.track_accelerations_numpy.
+
+    tables: the table evaluation of the time loop (track_accelerations_tab_ti, default) or the
+    per-sleeper recurrence (track_accelerations_ti); the two give the same bits.
+    """
     _runtime.ensure_initialized()
     tp, state, state_dot, loads, shift = R.prepare_inputs(tp, state, state_dot, loads, shift)
     out = np.zeros_like(state)
-    kernel_track_accelerations(_c(tp), _c(state), _c(state_dot), _c(loads), _c(shift), out)
+    if tables:
+        kernel_track_accelerations_tab(_c(tp), _c(state), _c(state_dot), _c(loads), _c(shift),
+                                       _scratch(tp, state.shape[0], True), out)
+    else:
+        kernel_track_accelerations(_c(tp), _c(state), _c(state_dot), _c(loads), _c(shift), out)
     return out
 
 
@@ -475,10 +794,11 @@ def shift_supports_taichi(tp, arr, n_bays):
     return arr
 
 
-def step_track_taichi(tp, state, state_dot, a_prev, loads, dt, n_steps, *, speed, distance, first):
+def step_track_taichi(tp, state, state_dot, a_prev, loads, dt, n_steps, *, speed, distance, first, tables=True):
     """Run :func:`kernel_step_track`; returns (x, v, a_prev, distance, hist) (inputs not modified).
 
-    speed, distance: (W,) or scalars [m/s, m]; hist (W, n_steps, H_NCOL).
+    speed, distance: (W,) or scalars [m/s, m]; hist (W, n_steps, H_NCOL); tables: the table
+    evaluation of the right-hand side (default) or the per-sleeper recurrence (same bits).
     """
     _runtime.ensure_initialized()
     tp, state, state_dot, loads, _ = R.prepare_inputs(tp, state, state_dot, loads)
@@ -486,17 +806,19 @@ def step_track_taichi(tp, state, state_dot, a_prev, loads, dt, n_steps, *, speed
     x = state.copy()
     v = state_dot.copy()
     ap = np.array(np.broadcast_to(np.asarray(a_prev, dtype=np.float64), x.shape))
-    s = np.array(np.broadcast_to(np.asarray(distance, dtype=np.float64), (w,)))
-    spd = _c(np.broadcast_to(np.asarray(speed, dtype=np.float64), (w,)))
+    motion = np.zeros((w, 2))
+    motion[:, 0] = np.broadcast_to(np.asarray(speed, dtype=np.float64), (w,))
+    motion[:, 1] = np.broadcast_to(np.asarray(distance, dtype=np.float64), (w,))
     acc = np.zeros_like(x)
     hist = np.zeros((w, int(n_steps), H_NCOL))
     n_steps, first = int(n_steps), int(bool(first))
-    kernel_step_track(_c(tp), float(dt), spd, _c(loads), n_steps, first, x, v, ap, s, acc, hist)
-    return x, v, ap, s, hist
+    kernel_step_track(_c(tp), float(dt), _c(loads), n_steps, first, x, v, ap, motion, acc, _scratch(tp, w, tables), hist)
+    return x, v, ap, motion[:, 1].copy(), hist
 
 
-def time_per_step(params=None, n_steps=2000, repeats=3):
-    """Best wall time per step [s] of one world stepping ``n_steps`` in one launch (after a warm-up)."""
+def time_per_step(params=None, n_steps=2000, repeats=3, *, tables=True):
+    """Best wall time per step [s] of one world stepping ``n_steps`` in one launch (after a warm-up);
+    tables: the table evaluation (default) or the per-sleeper recurrence."""
     params = params or F.TrackParameters()
     tp = F.pack_track(params)
     n = params.layout.n_dof
@@ -504,11 +826,11 @@ def time_per_step(params=None, n_steps=2000, repeats=3):
     loads[0, :, :, F.LOAD_X] = F.section_positions(params, [10.0, 7.5, -7.5, -10.0])[:, None]
     loads[0, :, :, F.LOAD_FZ] = -70e3
     z = np.zeros((1, n))
-    step_track_taichi(tp, z, z, z, loads, 1e-4, 10, speed=27.8, distance=0.0, first=True)
+    step_track_taichi(tp, z, z, z, loads, 1e-4, 10, speed=27.8, distance=0.0, first=True, tables=tables)
     best = np.inf
     for _ in range(repeats):
         t0 = time.perf_counter()
-        step_track_taichi(tp, z, z, z, loads, 1e-4, n_steps, speed=27.8, distance=0.0, first=True)
+        step_track_taichi(tp, z, z, z, loads, 1e-4, n_steps, speed=27.8, distance=0.0, first=True, tables=tables)
         best = min(best, (time.perf_counter() - t0) / n_steps)
     return best
 
@@ -519,6 +841,7 @@ __all__ = [
     "kernel_shift_supports",
     "kernel_step_track",
     "kernel_track_accelerations",
+    "kernel_track_accelerations_tab",
     "pad_force_ti",
     "rail_roll_moment_ti",
     "rail_state_at_ti",
@@ -528,5 +851,6 @@ __all__ = [
     "step_track_taichi",
     "time_per_step",
     "track_accelerations_taichi",
+    "track_accelerations_tab_ti",
     "track_accelerations_ti",
 ]

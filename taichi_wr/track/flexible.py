@@ -288,6 +288,22 @@ class TrackLayout:
         """Index of the ballast block of sleeper slot i (an int or an int array) under rail ``side``."""
         return self.ballast_offset + 2 * i + side
 
+    @property
+    def n_modes_max(self) -> int:
+        """NM = max(NV, NL, NT): the rows of the per-step sine table."""
+        return max(self.n_vertical, self.n_lateral, self.n_torsion)
+
+    @property
+    def scratch_blocks(self) -> int:
+        """vec4 elements of the per-section scratch row of the table evaluation of the track's
+        right-hand side (``_flexible_kernels.track_accelerations_tab_ti``): the sine table of the 8
+        wheel-load points and the NS sleeper slots, padded to blocks of four points and four modes,
+        in both orders (2 x 4 ceil(NM / 4) (2 + ceil(NS / 4))), and the generalised loads
+        (6 (1 + ceil(NS / 4)): 2 rails x 3 families, a block of the four wheels and the pads)."""
+        nmb = (self.n_modes_max + 3) // 4
+        ncb = 2 + (self.n_sleepers + 3) // 4
+        return 8 * nmb * ncb + 6 * (ncb - 1)
+
     def mass_diagonal(self, params: TrackParameters) -> np.ndarray:
         """Diagonal of the mass matrix in these coordinates (1 for the mass-normalised modes)."""
         m = np.ones(self.n_dof)
