@@ -15,10 +15,15 @@ Prints, measured in this one run on this machine (compile excluded; the offline 
   search for C1 (single point with the window) and the rest (mechanics, suspension, integrator,
   launch), from the run variants above;
 * fleet scaling: vehicle-seconds simulated per wall-clock second at W = 1, 8, 64 worlds in one launch;
-* the flexible track (issue 8): the same run on the rigid and the flexible track side by side (the
-  difference is the track's cost per step inside the fused loop), and the track alone
-  (``_flexible_kernels.time_per_step``, one section) for a range of modes and sleepers
-  (``--track-scaling``), against the goal of 300 m at 100 km/h faster than real time (< 10.8 s).
+* the flexible track (issue 8): a stretch of the run (``--track-distance`` from ``--track-start``)
+  on the rigid and the flexible track, the track's right-hand side by the table evaluation (the
+  default) and by the per-sleeper recurrence (SimulationOptions.track_tables), each with the
+  contact window and with every wheel point, side by side (wall and process-CPU time per step,
+  the window's work): with every point the contact's work is the same on both tracks, so flexible
+  - rigid is the track's own cost; with the window, the rest is the window's extra rescans on
+  moving rails. Then the full run on the flexible track against the goal of 300 m at 100 km/h
+  faster than real time (< 10.8 s), and the track alone (``_flexible_kernels.time_per_step``, one
+  section) for a range of modes and sleepers, both evaluations side by side.
 """
 
 from __future__ import annotations
@@ -27,6 +32,8 @@ import argparse
 import sys
 import time
 from pathlib import Path
+
+import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
@@ -69,6 +76,9 @@ def main(argv=None) -> int:
     parser.add_argument("--skip-full", action="store_true", help="only the fleet scaling")
     parser.add_argument("--skip-fleet", action="store_true", help="no fleet scaling")
     parser.add_argument("--track", action="store_true", help="only the flexible-track rows")
+    parser.add_argument("--track-distance", type=float, default=20.0, help="run length [m] of the fused-loop track rows")
+    parser.add_argument("--track-start", type=float, default=110.0, help="carbody start station [m] of those rows")
+    parser.add_argument("--repeats", type=int, default=2, help="repeats of the fused-loop track rows (best kept)")
     args = parser.parse_args(argv)
     if args.track:
         _runtime.init("cpu", offline_cache_dir=str(ROOT / ".ti_cache"))
@@ -112,30 +122,87 @@ def main(argv=None) -> int:
     return 0
 
 
+def _fused_run(scene_path: str, overrides: list[str], *, tables: bool = True, skin: float | None = None):
+    """One world (multi-point) of the scene: wall and process-CPU time per step of the stepping, and
+    the contact window's work (wheel points evaluated per wheel per step, full scans per 1000 steps)."""
+    import dataclasses  # noqa: PLC0415
+
+    from taichi_wr.geometry._kernels import WIN_POINTS, WIN_SCANS  # noqa: PLC0415
+    from taichi_wr.sim.simulate import Simulation  # noqa: PLC0415
+
+    scene = load_scene(scene_path, overrides + ["simulation.compare_single_point=false"])
+    sim, _ = build_simulation(scene, single_point=False, compare=False)
+    opts = dataclasses.replace(sim.options, track_tables=tables,
+                               window_skin=sim.options.window_skin if skin is None else skin)
+    sim = Simulation(sim.model, _vehicle(scene), sim.route, speeds=sim.speeds[0], distance=sim.distance, start=sim.start,
+                     contact=sim.contact, options=opts, n_worlds=1, track=sim.track)
+    sim.launch(0)  # compile / load outside the timing
+    cpu0 = time.process_time()
+    res = sim.run()
+    cpu = time.process_time() - cpu0
+    steps = int(res.world[0, 5])
+    win = sim._work_arrays["win"].to_numpy()
+    return {"wall": res.wall_time_s / steps * 1e6, "cpu": cpu / steps * 1e6, "steps": steps,
+            "sim_time": float(res.world[0, 0]), "points": win[:, :, WIN_POINTS].mean() / steps,
+            "scans": win[:, :, WIN_SCANS].mean() / steps * 1e3, "status": res.status.tolist(), "log": res.log}
+
+
 def track_rows(args) -> None:
-    """Rigid vs flexible track, one world each (multi-point, window), and the track alone."""
+    """The flexible track's cost: in the fused loop (rigid vs flexible, table vs recurrence
+    evaluation, with the contact window and with every point), the full run, and the track alone
+    for a range of modes and sleepers (both evaluations side by side)."""
     from taichi_wr.track import _flexible_kernels as K  # noqa: PLC0415
     from taichi_wr.track.flexible import TrackParameters  # noqa: PLC0415
 
-    print("\nflexible track (multi-point, window, one world):")
-    per = {}
-    for name in ("rigid", "flexible"):
-        over = [f"simulation.distance_m={args.distance}", f"simulation.track={name}"]
-        r = timed_run(args.scene, over, single=False)
-        per[name] = r["wall"] / r["steps"] * 1e6
-        print(f"  {name:<9} {args.distance:6.0f} m  {r['steps']:7d} steps  wall {r['wall']:7.2f} s  {per[name]:7.1f} us/step  "
-              f"{r['sim_time'] / r['wall']:6.2f}x real time  (300 m would take {per[name] * 1.08e5 / 1e6:5.1f} s; goal < 10.8 s)",
-              flush=True)
-    print(f"  track's share inside the fused loop: {per['flexible'] - per['rigid']:7.1f} us/step "
-          f"(contact + vehicle: {per['rigid']:.1f} us/step)")
-    print("\ntrack alone (one section, Zhai update, rail-state probes; us per step):")
+    span = [f"simulation.distance_m={args.track_distance}", f"simulation.start_m={args.track_start}"]
+    print(f"\nflexible track in the fused loop (one world, multi-point; {args.track_distance:g} m from s = "
+          f"{args.track_start:g} m; us per step, wall and process CPU time, best of {args.repeats}; window work: "
+          "points per wheel per step, full scans per 1000 steps):", flush=True)
+    variants = [("rigid", "rigid", True, None), ("flexible, tables", "flexible", True, None),
+                ("flexible, recurrence", "flexible", False, None), ("rigid, every point", "rigid", True, 0.0),
+                ("flexible, tables, every point", "flexible", True, 0.0),
+                ("flexible, recurrence, every point", "flexible", False, 0.0)]
+    best = {}
+    logs = {}
+    for _ in range(args.repeats):  # alternate the variants: the machine's load drifts
+        for label, track, tables, skin in variants:
+            r = _fused_run(args.scene, span + [f"simulation.track={track}"], tables=tables, skin=skin)
+            logs[label] = r.pop("log")
+            old = best.get(label)
+            best[label] = r if old is None else {**r, "wall": min(old["wall"], r["wall"]), "cpu": min(old["cpu"], r["cpu"])}
+    for label, *_ in variants:
+        r = best[label]
+        print(f"  {label:<34} wall {r['wall']:7.1f}  cpu {r['cpu']:7.1f} us/step  window {r['points']:6.0f} points "
+              f"{r['scans']:5.0f} scans  (status {r['status']})", flush=True)
+    same = all(np.array_equal(np.nan_to_num(logs[f"flexible, tables{sfx}"]), np.nan_to_num(logs[f"flexible, recurrence{sfx}"]))
+               for sfx in ("", ", every point"))
+    print(f"  tables and recurrence give the same log bit for bit: {same}")
+    for kind in ("wall", "cpu"):
+        b = {k: v[kind] for k, v in best.items()}
+        print(f"  [{kind}] track's own cost (flexible - rigid, every point): tables {b['flexible, tables, every point'] - b['rigid, every point']:6.1f}, "
+              f"recurrence {b['flexible, recurrence, every point'] - b['rigid, every point']:6.1f} us/step; "
+              f"with the window: flexible - rigid = tables {b['flexible, tables'] - b['rigid']:6.1f}, recurrence "
+              f"{b['flexible, recurrence'] - b['rigid']:6.1f} us/step, of which the window's extra rescans on moving rails "
+              f"{(b['flexible, tables'] - b['rigid']) - (b['flexible, tables, every point'] - b['rigid, every point']):6.1f}; "
+              f"contact + vehicle (rigid, window) {b['rigid']:6.1f} us/step", flush=True)
+    if not args.skip_full:
+        r = _fused_run(args.scene, [f"simulation.distance_m={args.distance}", "simulation.track=flexible"])
+        r.pop("log")
+        print(f"  full run, flexible track, tables: {args.distance:g} m  {r['steps']} steps  wall {r['wall'] * r['steps'] / 1e6:6.2f} s "
+              f"({r['wall']:6.1f} us/step, cpu {r['cpu']:6.1f})  {r['sim_time'] / (r['wall'] * r['steps'] / 1e6):5.2f}x real time; "
+              f"goal: 300 m in < 10.8 s (status {r['status']})", flush=True)
+    print("\ntrack alone (one section: right-hand side, Zhai update, relabelling; process-CPU us per step, best of 3; "
+          "ns per sleeper x mode pair, NS (2 NV + NT) pairs):")
     base = TrackParameters()
-    for length, nv, nt in ((12.0, 20, 30), (12.0, 20, 20), (12.0, 20, 40), (18.0, 30, 45), (24.0, 40, 60), (30.0, 50, 75)):
+    for length, nv, nt in ((12.0, 20, 30), (12.0, 10, 15), (12.0, 30, 45), (6.0, 10, 15), (18.0, 30, 45),
+                           (24.0, 40, 60), (30.0, 50, 75)):
         p = TrackParameters(section_length=length, n_vertical=nv, n_lateral=nv, n_torsion=nt)
-        t = K.time_per_step(p, n_steps=2000) * 1e6
-        work = p.n_sleepers * (2 * nv + nt)
-        print(f"  L {length:4.0f} m  NS {p.n_sleepers:3d}  modes {nv}/{nv}/{nt}  {t:7.1f} us  "
-              f"({t / work * 1e3:5.2f} ns per sleeper x mode){'  <- default, x ' + str(base.n_sections) + ' sections' if p == base else ''}",
+        t_tab = K.time_per_step(p, n_steps=2000, tables=True, cpu=True) * 1e6
+        t_rec = K.time_per_step(p, n_steps=2000, tables=False, cpu=True) * 1e6
+        pairs = p.n_sleepers * (2 * nv + nt)
+        print(f"  L {length:4.0f} m  NS {p.n_sleepers:3d}  modes {nv:3d}/{nv:3d}/{nt:3d}  tables {t_tab:7.1f} us "
+              f"({t_tab / pairs * 1e3:5.2f} ns/pair)  recurrence {t_rec:7.1f} us ({t_rec / pairs * 1e3:5.2f} ns/pair)  "
+              f"ratio {t_rec / t_tab:4.2f}{'  <- default, x ' + str(base.n_sections) + ' sections' if p == base else ''}",
               flush=True)
 
 

@@ -690,7 +690,8 @@ def kernel_step_track(
 
     The pattern of the fused time loop: A_n = f(X_n, V_n, d_n); Zhai update; s += V dt; relabel
     the supports when floor(s / l_s) grew. hist[w, k, H_*] records X_n's rail state under wheelset
-    0 and the largest rail-seat load within PAD_SEARCH slots of it, per side.
+    0 and the largest rail-seat load within PAD_SEARCH slots of it, per side, for the first
+    hist.shape[1] steps.
     """
     for w in range(x.shape[0]):  # parallel over worlds
         row = w % tp.shape[0]
@@ -709,21 +710,22 @@ def kernel_step_track(
                 track_accelerations_tab_ti(tp, x, v, loads, d, w, scr, acc)
             else:
                 track_accelerations_ti(tp, x, v, loads, d, w, acc)
-            # history of X_n
-            x0 = loads[w, 0, 0, F.LOAD_X]
-            left = rail_state_at_ti(tp, x, v, w, 0, x0)
-            right = rail_state_at_ti(tp, x, v, w, 1, loads[w, 0, 1, F.LOAD_X])
-            hist[w, k, H_DZ_LEFT] = left[1]
-            hist[w, k, H_DZ_RIGHT] = right[1]
-            hist[w, k, H_DY_LEFT] = left[0]
-            hist[w, k, H_ROLL_LEFT] = left[2]
-            centre = ti.cast(ti.round((x0 + d) / ls), ti.i32) - 1
-            pad = vec2(-1e30)
-            for i in range(ti.max(centre - PAD_SEARCH, 0), ti.min(centre + PAD_SEARCH + 1, ns)):
-                fy, fz, mx = pad_force_ti(tp, x, v, w, i, d)
-                pad = ti.max(pad, fz)
-            hist[w, k, H_PAD_LEFT] = pad[0]
-            hist[w, k, H_PAD_RIGHT] = pad[1]
+            # history of X_n (the first hist.shape[1] steps: time_per_step keeps one)
+            if k < hist.shape[1]:
+                x0 = loads[w, 0, 0, F.LOAD_X]
+                left = rail_state_at_ti(tp, x, v, w, 0, x0)
+                right = rail_state_at_ti(tp, x, v, w, 1, loads[w, 0, 1, F.LOAD_X])
+                hist[w, k, H_DZ_LEFT] = left[1]
+                hist[w, k, H_DZ_RIGHT] = right[1]
+                hist[w, k, H_DY_LEFT] = left[0]
+                hist[w, k, H_ROLL_LEFT] = left[2]
+                centre = ti.cast(ti.round((x0 + d) / ls), ti.i32) - 1
+                pad = vec2(-1e30)
+                for i in range(ti.max(centre - PAD_SEARCH, 0), ti.min(centre + PAD_SEARCH + 1, ns)):
+                    fy, fz, mx = pad_force_ti(tp, x, v, w, i, d)
+                    pad = ti.max(pad, fz)
+                hist[w, k, H_PAD_LEFT] = pad[0]
+                hist[w, k, H_PAD_RIGHT] = pad[1]
             # Zhai update
             for j in range(n_dof):
                 a = acc[w, j]
@@ -794,11 +796,14 @@ def shift_supports_taichi(tp, arr, n_bays):
     return arr
 
 
-def step_track_taichi(tp, state, state_dot, a_prev, loads, dt, n_steps, *, speed, distance, first, tables=True):
+def step_track_taichi(tp, state, state_dot, a_prev, loads, dt, n_steps, *, speed, distance, first, tables=True,
+                      history=True):
     """Run :func:`kernel_step_track`; returns (x, v, a_prev, distance, hist) (inputs not modified).
 
     speed, distance: (W,) or scalars [m/s, m]; hist (W, n_steps, H_NCOL); tables: the table
-    evaluation of the right-hand side (default) or the per-sleeper recurrence (same bits).
+    evaluation of the right-hand side (default) or the per-sleeper recurrence (same bits);
+    history=False records only the first step (timing: the history's rail-seat search costs about
+    as much as a fifth of the section's right-hand side).
     """
     _runtime.ensure_initialized()
     tp, state, state_dot, loads, _ = R.prepare_inputs(tp, state, state_dot, loads)
@@ -810,15 +815,18 @@ def step_track_taichi(tp, state, state_dot, a_prev, loads, dt, n_steps, *, speed
     motion[:, 0] = np.broadcast_to(np.asarray(speed, dtype=np.float64), (w,))
     motion[:, 1] = np.broadcast_to(np.asarray(distance, dtype=np.float64), (w,))
     acc = np.zeros_like(x)
-    hist = np.zeros((w, int(n_steps), H_NCOL))
+    hist = np.zeros((w, int(n_steps) if history else 1, H_NCOL))
     n_steps, first = int(n_steps), int(bool(first))
     kernel_step_track(_c(tp), float(dt), _c(loads), n_steps, first, x, v, ap, motion, acc, _scratch(tp, w, tables), hist)
     return x, v, ap, motion[:, 1].copy(), hist
 
 
-def time_per_step(params=None, n_steps=2000, repeats=3, *, tables=True):
-    """Best wall time per step [s] of one world stepping ``n_steps`` in one launch (after a warm-up);
-    tables: the table evaluation (default) or the per-sleeper recurrence."""
+def time_per_step(params=None, n_steps=2000, repeats=3, *, tables=True, cpu=False):
+    """Best wall time per step [s] of one world stepping ``n_steps`` in one launch (after a warm-up):
+    the right-hand side, Zhai's update and the relabelling of one section (no history, no rail-state
+    probes); tables: the table evaluation (default) or the per-sleeper recurrence; cpu: the process
+    CPU time instead of the wall time (one world runs on one thread; on a shared machine the CPU
+    time is the better estimate of the cost on an idle one)."""
     params = params or F.TrackParameters()
     tp = F.pack_track(params)
     n = params.layout.n_dof
@@ -826,12 +834,14 @@ def time_per_step(params=None, n_steps=2000, repeats=3, *, tables=True):
     loads[0, :, :, F.LOAD_X] = F.section_positions(params, [10.0, 7.5, -7.5, -10.0])[:, None]
     loads[0, :, :, F.LOAD_FZ] = -70e3
     z = np.zeros((1, n))
-    step_track_taichi(tp, z, z, z, loads, 1e-4, 10, speed=27.8, distance=0.0, first=True, tables=tables)
+    kw = dict(speed=27.8, distance=0.0, first=True, tables=tables, history=False)
+    step_track_taichi(tp, z, z, z, loads, 1e-4, 10, **kw)
     best = np.inf
+    clock = time.process_time if cpu else time.perf_counter
     for _ in range(repeats):
-        t0 = time.perf_counter()
-        step_track_taichi(tp, z, z, z, loads, 1e-4, n_steps, speed=27.8, distance=0.0, first=True, tables=tables)
-        best = min(best, (time.perf_counter() - t0) / n_steps)
+        t0 = clock()
+        step_track_taichi(tp, z, z, z, loads, 1e-4, n_steps, **kw)
+        best = min(best, (clock() - t0) / n_steps)
     return best
 
 
