@@ -186,11 +186,15 @@ def track_rows(args) -> None:
               f"{(b['flexible, tables'] - b['rigid']) - (b['flexible, tables, every point'] - b['rigid, every point']):6.1f}; "
               f"contact + vehicle (rigid, window) {b['rigid']:6.1f} us/step", flush=True)
     if not args.skip_full:
-        r = _fused_run(args.scene, [f"simulation.distance_m={args.distance}", "simulation.track=flexible"])
-        r.pop("log")
-        print(f"  full run, flexible track, tables: {args.distance:g} m  {r['steps']} steps  wall {r['wall'] * r['steps'] / 1e6:6.2f} s "
-              f"({r['wall']:6.1f} us/step, cpu {r['cpu']:6.1f})  {r['sim_time'] / (r['wall'] * r['steps'] / 1e6):5.2f}x real time; "
-              f"goal: 300 m in < 10.8 s (status {r['status']})", flush=True)
+        for _ in range(args.repeats):  # the two evaluations alternating
+            for tables in (False, True):
+                r = _fused_run(args.scene, [f"simulation.distance_m={args.distance}", "simulation.track=flexible"],
+                               tables=tables)
+                wall, cpu = r["wall"] * r["steps"] / 1e6, r["cpu"] * r["steps"] / 1e6
+                print(f"  full run, flexible track, {'tables    ' if tables else 'recurrence'}: {args.distance:g} m  "
+                      f"{r['steps']} steps  wall {wall:6.2f} s ({r['wall']:6.1f} us/step)  cpu {cpu:6.2f} s "
+                      f"({r['cpu']:6.1f} us/step)  {r['sim_time'] / wall:5.2f}x real time (cpu: {r['sim_time'] / cpu:5.2f}x); "
+                      f"window {r['points']:4.0f} points; goal: 300 m in < 10.8 s (status {r['status']})", flush=True)
     print("\ntrack alone (one section: right-hand side, Zhai update, relabelling; process-CPU us per step, best of 3; "
           "ns per sleeper x mode pair, NS (2 NV + NT) pairs):")
     base = TrackParameters()

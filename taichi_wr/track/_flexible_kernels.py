@@ -2,8 +2,10 @@
 
 For the fused time-loop kernel (one thread per world, serial inner loops: deterministic):
 
-* :func:`track_accelerations_ti` - xdd[w, :] of ONE world w from x, xd, the loads on the rails and
-  the support shift d (twin of ``reference.track_accelerations_numpy``);
+* :func:`track_accelerations_tab_ti` / :func:`track_accelerations_ti` - xdd[w, :] of ONE world w
+  from x, xd, the loads on the rails and the support shift d (twins of
+  ``reference.track_accelerations_numpy``; the table evaluation and the per-sleeper recurrence,
+  the same bits);
 * :func:`rail_state_at_ti` - the rail state (types.RAIL_* layout, a 6-vector) of one rail at one x
   (twin of ``reference.rail_state_at``);
 * :func:`shift_supports_ti` - relabel the sleeper/ballast slots of one world's row after the
@@ -11,12 +13,18 @@ For the fused time-loop kernel (one thread per world, serial inner loops: determ
 * :func:`pad_force_ti` - the pad forces on one rail at one sleeper slot (diagnostics);
 * :func:`rail_roll_moment_ti` - the moment of a contact force about the rail's roll pivot.
 
-Cost: the support loop is O((NV + NL + NT) NS) per step. The mode shapes at the (moving) sleepers
-and at the contacts are evaluated by the rotation recurrence (cos, sin)((k + 1) a) = rotate by a,
-which needs one cos/sin pair per sleeper and per contact and no table: with supports that move
-through the section a precomputed (NS, NM) table would need the same shift per step (and four
-multiplications per entry to apply it), and the recurrence keeps the model free of a second
-array argument. Its rounding error grows like k eps (about 1e-13 relative for k = 200).
+Cost: O((NV + NL + NT) NS) per step. Two evaluations of the right-hand side, bit for bit equal
+(tests): :func:`track_accelerations_ti`, the first one, loops over the sleepers and, at each, over
+all modes with a branch per family, evaluating the mode shapes by the rotation recurrence
+(cos, sin)((k + 1) a) from one cos/sin pair per sleeper and adding the pad loads into the modal
+accelerations in place; :func:`track_accelerations_tab_ti` (the time loop's default) does the same
+arithmetic in another grouping: the sine table of the sleeper slots and the wheel-load points once
+per step (the slots move continuously with the section, x_i = (i + 1) l_s - d, so a table fixed
+once would need the angle-addition products per entry and per step, and would change the bits),
+family loops without branches, four sums side by side, and no store inside a loop over the modes
+(taichi's ndarray accesses reload their pointer and shape after every store, which made the
+in-place accumulation the most expensive part). The recurrence's rounding error grows like k eps
+(about 1e-13 relative for k = 200).
 
 Every array argument may be a Taichi field or an ndarray (``ti.template()``). ``tp`` is the packed
 table (V, N_TRACK_PARAMS) of :func:`taichi_wr.track.flexible.pack_track`, read as row ``w % V``.
