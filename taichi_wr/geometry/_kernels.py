@@ -347,6 +347,56 @@ def point_gap(cm: ti.template(), w: ti.template(), rf: ti.template(), i: ti.i32,
 
 
 @ti.func
+def fractional_gap(cm: ti.template(), w: ti.template(), rf: ti.template(), i: ti.i32, t: ti.f64, zc: ti.f64, axle: ti.template()) -> ti.f64:
+    """Gap [m] of the wheel point interpolated at index i + t (linearly, as :func:`write_contact`
+    reports it) at centre height zc; BIG where it has no rail below."""
+    p = w.p
+    k = w.k
+    n = cm.wheel.shape[2]
+    j = i + 1
+    if t < 0.0:
+        j = i - 1
+    j = ti.min(ti.max(j, 0), n - 1)
+    wt = ti.abs(t)
+    eta = (1 - wt) * cm.wheel[p, k, i, WHEEL_ETA] + wt * cm.wheel[p, k, j, WHEEL_ETA]
+    radius = (1 - wt) * cm.wheel[p, k, i, WHEEL_R] + wt * cm.wheel[p, k, j, WHEEL_R]
+    tand = (1 - wt) * cm.wheel[p, k, i, WHEEL_TAND] + wt * cm.wheel[p, k, j, WHEEL_TAND]
+    px, py, pz, ok = tracing_point(eta, radius, tand, axle)
+    q = side_sign(k) * (w.y + py - rf.dy)
+    gap = BIG
+    if rf.rolled == 0:
+        zr, inside = rail_z(cm, p, k, q)
+        if ok and inside:
+            gap = zc + pz - (zr + rf.dz)
+    else:
+        g, inside, qr = rolled_gap(cm, p, k, rf, q, zc + pz - rf.dz)
+        if ok and inside:
+            gap = g
+    return gap
+
+
+@ti.func
+def polished_minimum(cm: ti.template(), w: ti.template(), rf: ti.template(), i: ti.i32, t: ti.f64, g_i: ti.f64, offset: ti.f64, zc: ti.f64, axle: ti.template()):
+    """The refined value of a discrete minimum g_i [m] at point i, whose parabola vertex is at i + t:
+    the gap of the interpolated wheel point there (:func:`fractional_gap`: the point reported as
+    the contact) less ``offset`` (g_i's reference: 0 for absolute gaps, dmin for gaps relative to
+    it) when that is below g_i, else g_i at t = 0. Returns (value, t).
+
+    The parabola's own vertex value is not used: across an index switch (i to i + 1, t = +-0.5)
+    it jumps by a third-difference term (micrometres on steep flanks, where the roll iteration
+    then found no root), and on a strongly asymmetric stencil it undershoots; the interpolated
+    point's gap is continuous there (both stencils give the same point) and is by construction
+    the overlap of the reported contact point."""
+    value = g_i
+    t_out = 0.0
+    g_t = fractional_gap(cm, w, rf, i, t, zc, axle) - offset
+    if g_t < g_i:
+        value = g_t
+        t_out = t
+    return value, t_out
+
+
+@ti.func
 def side_minimum(cm: ti.template(), w: ti.template(), rf: ti.template()):
     """Refined minimum of the distance function of wheel ``w`` at height w.zc0: (dmin, index, t) (eq 7).
 
@@ -403,8 +453,7 @@ def side_minimum(cm: ti.template(), w: ti.template(), rf: ti.template()):
         g_right = point_gap(cm, w, rf, best_i + 1, zc, axle)
         den = g_left - 2.0 * best + g_right
         if g_left < BIG and g_right < BIG and den > 0.0:
-            t = 0.5 * (g_left - g_right) / den
-            dmin = best - 0.125 * (g_left - g_right) ** 2 / den
+            dmin, t = polished_minimum(cm, w, rf, best_i, 0.5 * (g_left - g_right) / den, best, 0.0, zc, axle)
     return dmin, best_i, t
 
 
@@ -667,8 +716,8 @@ def side_contacts(cm: ti.template(), contact_out: ti.template(), w: ti.template(
             if left_ok and right_ok and g_prev < BIG:
                 den = g_prev2 - 2.0 * g_prev + g_cur
                 if i > 0 and i < n - 1 and g_prev2 < BIG and g_cur < BIG and den > 0.0:
-                    t = 0.5 * (g_prev2 - g_cur) / den
-                    gref = g_prev - 0.125 * (g_prev2 - g_cur) ** 2 / den
+                    # polished like side_minimum's minimum (the gaps here are relative to dmin)
+                    gref, t = polished_minimum(cm, w, rf, i, 0.5 * (g_prev2 - g_cur) / den, g_prev, dmin, w.zc0, axle)
                 if gref <= approach:
                     is_candidate = 1
             if is_candidate == 1:
@@ -1275,8 +1324,7 @@ def side_minimum_window(cm: ti.template(), w: ti.template(), rf: ti.template(), 
         g_right = gaps[b, k, best_i + 1]
         den = g_left - 2.0 * best + g_right
         if g_left < BIG and g_right < BIG and den > 0.0:
-            t = 0.5 * (g_left - g_right) / den
-            dmin = best - 0.125 * (g_left - g_right) ** 2 / den
+            dmin, t = polished_minimum(cm, w, rf, best_i, 0.5 * (g_left - g_right) / den, best, 0.0, zc, axle)
     return dmin, best_i, t, first, last, ti.min(prefix, suffix)
 
 

@@ -221,12 +221,44 @@ class _Side:
         self.sign = SIDE_SIGNS[k]
 
 
-def side_minimum(side, dz, y, roll, yaw, rail_dy=0.0, rail_q=None):
-    """The kernel's side_minimum from a distance function dz (B, n): (dmin, index, t).
+def fractional_gap(side, i, t, y, zc, roll, yaw, rail_dy=0.0, rail_dz=0.0, rail=None):
+    """Gap [m] of the wheel point interpolated at index i + t (the point write_contact reports),
+    at centre height zc: the kernel's ``fractional_gap``. i, t, y, zc, roll, yaw broadcast (B,);
+    ``rail`` a :class:`RolledRail` (one pose) or None. BIG where the point has no rail below."""
+    i = np.asarray(i, dtype=np.int64)
+    t = np.asarray(t, dtype=np.float64)
+    n = side.wheel.shape[0]
+    j = np.clip(np.where(t < 0.0, i - 1, i + 1), 0, n - 1)
+    wt = np.abs(t)
+    wi, wj = side.wheel[i], side.wheel[j]
+    eta, radius, tand = ((1 - wt) * wi[..., c] + wt * wj[..., c] for c in (WHEEL_ETA, WHEEL_R, WHEEL_TAND))
+    _, py, pz, ok = tracing_line(eta, radius, tand, roll, yaw)
+    y = np.asarray(y, dtype=np.float64)
+    zc = np.asarray(zc, dtype=np.float64)
+    if rail is None:
+        zr, _, _, inside = rail_lookup(side.table, side.grid, side.sign * (y + py - rail_dy))
+        g = zc + pz - (zr + rail_dz)
+    else:
+        g, inside, _ = rail.gap(side, side.sign * (y + py - rail.dy), zc + pz - rail.dz)
+    return np.where(ok & inside, g, BIG)
+
+
+def polished_minimum(d0, t, g_t):
+    """The kernel's refinement of a discrete minimum d0 at offset t (parabola vertex): the gap g_t
+    of the interpolated point there when it is lower than d0 (then the reported point's own gap),
+    else d0 at t = 0. Returns (value, t)."""
+    use = g_t < d0
+    return np.where(use, g_t, d0), np.where(use, t, 0.0)
+
+
+def side_minimum(side, dz, y, roll, yaw, rail_dy=0.0, rail_q=None, *, zc, rail_dz=0.0, rail=None):
+    """The kernel's side_minimum from a distance function dz (B, n) at centre height zc: (dmin, index, t).
 
     A minimum at an end of the wheel profile or over the last cell of the rail table lies where the
     profiles were cut off, so it counts as no contact (dmin = BIG). ``rail_q`` (B, n): the points'
     coordinates in the rail table (given for a rolled rail; otherwise computed from the pose).
+    The parabola's vertex t is polished (:func:`polished_minimum`): dmin is the gap of the
+    interpolated wheel point at i + t, or the discrete minimum at t = 0 when that is lower.
     """
     dmin, i, t = refined_minimum(dz)
     q0, dq, nv = side.grid[GRID_Q0], side.grid[GRID_DQ], side.grid[GRID_N]
@@ -237,6 +269,12 @@ def side_minimum(side, dz, y, roll, yaw, rail_dy=0.0, rail_q=None):
     else:
         s = (rail_q[np.arange(len(i)), i] - q0) * (1.0 / dq)
     edge = (dmin < BIG) & ((i == 0) | (i == dz.shape[1] - 1) | (s < 1.0) | (s > nv - 1.0 - 1.0))
+    d0 = dz[np.arange(len(i)), i]
+    refined = ~edge & (dmin < d0)  # the parabola applied (den > 0): polish its vertex
+    g_t = fractional_gap(side, i, t, y, zc, roll, yaw, rail_dy, rail_dz, rail)
+    dmin_p, t_p = polished_minimum(d0, t, g_t)
+    dmin = np.where(refined, dmin_p, dmin)
+    t = np.where(refined, t_p, t)
     dmin = np.where(edge, BIG, dmin)
     i = np.where(edge, 0, i)
     t = np.where(edge, 0.0, t)
@@ -248,7 +286,7 @@ def _dmins(sides, y, zc, roll, yaw):
     out = []
     for side in sides:
         dz, _ = distance_function(side.wheel, side.table, side.grid, side.sign, y, zc, roll, yaw)
-        dmin, i, _ = side_minimum(side, dz, y, roll, yaw)
+        dmin, i, _ = side_minimum(side, dz, y, roll, yaw, zc=zc)
         w = side.wheel[i]
         _, py, pz, _ = tracing_line(w[:, WHEEL_ETA], w[:, WHEEL_R], w[:, WHEEL_TAND], roll, yaw)
         _, dzdq, _, _ = rail_lookup(side.table, side.grid, side.sign * (np.asarray(y, dtype=np.float64) + py))
@@ -438,18 +476,22 @@ def contact_properties(side, i, t, y, zc_final, roll, yaw, rail_dy=0.0, rail_dz=
 
 
 def _local_min_refine(g, i):
-    """Parabolic refinement (t, refined gap) of a local minimum at index i of the gap array g."""
+    """Parabolic refinement (t, refined gap, applied) of a local minimum at index i of the gap array g."""
     n = len(g)
     if 0 < i < n - 1 and g[i - 1] < BIG and g[i + 1] < BIG:
         d1, d0, d2 = g[i - 1], g[i], g[i + 1]
         den = d1 - 2 * d0 + d2
         if den > 0:
-            return 0.5 * (d1 - d2) / den, d0 - 0.125 * (d1 - d2) ** 2 / den
-    return 0.0, g[i]
+            return 0.5 * (d1 - d2) / den, d0 - 0.125 * (d1 - d2) ** 2 / den, True
+    return 0.0, g[i], False
 
 
-def detect_contacts(side, gap, y, zc_final, roll, yaw, options, rail_dy=0.0, rail_dz=0.0, rail=None):
-    """Multi-point criteria (eq 11-19) on one side's gap array (n,). Returns (rows, overflow)."""
+def detect_contacts(side, gap, y, zc_final, roll, yaw, options, rail_dy=0.0, rail_dz=0.0, rail=None, *, zc_gap, dmin):
+    """Multi-point criteria (eq 11-19) on one side's gap array (n,). Returns (rows, overflow).
+
+    ``gap`` is relative to ``dmin``, measured at centre height ``zc_gap`` (where each candidate's
+    interpolated point is evaluated again: :func:`polished_minimum`); positions at ``zc_final``.
+    """
     n = len(gap)
     left_ok = np.ones(n, dtype=bool)
     left_ok[1:] = gap[1:] <= gap[:-1]
@@ -461,7 +503,10 @@ def detect_contacts(side, gap, y, zc_final, roll, yaw, options, rail_dy=0.0, rai
     current = None
     last = -1
     for i in minima:
-        t, gref = _local_min_refine(gap, i)
+        t, gref, applied = _local_min_refine(gap, i)
+        if applied:
+            g_t = fractional_gap(side, i, t, y, zc_gap, roll, yaw, rail_dy, rail_dz, rail) - dmin
+            gref, t = (float(v) for v in polished_minimum(gap[i], t, g_t))
         if gref > options.approach:
             continue
         slope = (1 - abs(t)) * side.wheel[i, WHEEL_SLOPE] + abs(t) * side.wheel[
@@ -555,7 +600,7 @@ def solve_static_numpy(model, y, yaw, options, *, return_distance=False, chunk_p
                 if return_distance:
                     dist[idx, k] = gap
                     dist_y[idx, k] = yt
-                _, imin, tmin = side_minimum(side, dz, y[idx], sol["roll"], yaw[idx])
+                _, imin, tmin = side_minimum(side, dz, y[idx], sol["roll"], yaw[idx], zc=sol["zc0"])
                 for m, b in enumerate(idx):
                     if sol["status"][m] == STATUS_NO_CONTACT:
                         side_out[b, k, S_C1] = -1
@@ -566,7 +611,8 @@ def solve_static_numpy(model, y, yaw, options, *, return_distance=False, chunk_p
                         overflow = False
                     else:
                         rows, overflow = detect_contacts(
-                            side, gap[m], y[b], sol["zc"][m], sol["roll"][m], yaw[b], options
+                            side, gap[m], y[b], sol["zc"][m], sol["roll"][m], yaw[b], options,
+                            zc_gap=sol["zc0"][m], dmin=dmin[m],
                         )
                     _store_wheel(side_out, contact, b, k, rows, overflow)
     out = {"pose": pose, "side": side_out, "contact": contact}
@@ -595,11 +641,13 @@ def contact_at_pose_numpy(model, pose, rail_state, options):
             rail = None
             if rroll == 0.0:
                 dz, _ = distance_function(side.wheel, side.table, side.grid, side.sign, [y], [zc], [roll], [yaw], rdy, rdz)
-                dmin, imin, tmin = side_minimum(side, dz, [y], np.array([roll]), np.array([yaw]), rdy)
+                dmin, imin, tmin = side_minimum(side, dz, [y], np.array([roll]), np.array([yaw]), rdy, zc=[zc],
+                                                rail_dz=rdz)
             else:
                 rail = RolledRail(side, rdy, rdz, rroll)
                 dz, _, qr = distance_function_rolled(side, y, zc, roll, yaw, rail)
-                dmin, imin, tmin = side_minimum(side, dz, [y], np.array([roll]), np.array([yaw]), rdy, rail_q=qr)
+                dmin, imin, tmin = side_minimum(side, dz, [y], np.array([roll]), np.array([yaw]), rdy, rail_q=qr,
+                                                zc=[zc], rail=rail)
             dmin, imin, tmin = dmin[0], imin[0], tmin[0]
             rows, overflow = [], False
             if dmin < 0.0:
@@ -609,7 +657,8 @@ def contact_at_pose_numpy(model, pose, rail_state, options):
                 else:
                     gap = np.where(dz[0] < BIG, dz[0] - dmin, BIG)
                     at_pose = _ApproachOptions(approach=-dmin, eps_s=options.eps_s)
-                    rows, overflow = detect_contacts(side, gap, y, zc, roll, yaw, at_pose, rdy, rdz, rail)
+                    rows, overflow = detect_contacts(side, gap, y, zc, roll, yaw, at_pose, rdy, rdz, rail, zc_gap=zc,
+                                                     dmin=dmin)
             side_out[b, k, S_DMIN] = dmin
             _store_wheel(side_out, contact, b, k, rows, overflow)
             for c, row in enumerate(rows):
