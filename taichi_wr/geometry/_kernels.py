@@ -397,6 +397,45 @@ def polished_minimum(cm: ti.template(), w: ti.template(), rf: ti.template(), i: 
 
 
 @ti.func
+def stencil_minimum(g_m2: ti.f64, g_m1: ti.f64, g_0: ti.f64):
+    """The parabola through three consecutive evaluated gaps (BIG: not evaluated) when the middle
+    one is a local minimum (g_m1 <= g_m2, g_m1 < g_0, the criterion of side_contacts): (value, t,
+    1), else (BIG, 0, 0). The denominator is then positive."""
+    value = BIG
+    t = 0.0
+    found = 0
+    if g_m2 < BIG and g_m1 < BIG and g_0 < BIG and g_m1 <= g_m2 and g_m1 < g_0:
+        den = g_m2 - 2.0 * g_m1 + g_0
+        value = g_m1 - 0.125 * (g_m2 - g_0) ** 2 / den
+        t = 0.5 * (g_m2 - g_0) / den
+        found = 1
+    return value, t, found
+
+
+@ti.func
+def other_minimum(cm: ti.template(), w: ti.template(), rf: ti.template(), dmin: ti.f64, best_i: ti.i32, t: ti.f64, r_i: ti.i32, r_t: ti.f64, r_g: ti.f64, r_q: ti.f64, zc: ti.f64, axle: ti.template()):
+    """dmin, index and t of a wheel after its lowest-parabola local minimum r_i (gap r_g, vertex
+    r_t, rail-table coordinate r_q) is polished too and taken where lower than dmin (a minimum at
+    best_i). On a steep flank the gap can change by 0.1 mm from one point to the next, and a local
+    minimum a few micrometres above the discrete one then dips below it between two points; the
+    roll iteration and the contacts see that dip (else a contact's gap could be below zero). The
+    last cells of the rail table are excluded as for the discrete minimum."""
+    p = w.p
+    k = w.k
+    s = (r_q - cm.grid[p, k, GRID_Q0]) * (1.0 / cm.grid[p, k, GRID_DQ])
+    d_out = dmin
+    i_out = best_i
+    t_out = t
+    if dmin < BIG and r_i >= 0 and r_i != best_i and s >= 1.0 and s <= cm.grid[p, k, GRID_N] - 2.0:
+        v, tv = polished_minimum(cm, w, rf, r_i, r_t, r_g, 0.0, zc, axle)
+        if v < dmin:
+            d_out = v
+            i_out = r_i
+            t_out = tv
+    return d_out, i_out, t_out
+
+
+@ti.func
 def side_minimum(cm: ti.template(), w: ti.template(), rf: ti.template()):
     """Refined minimum of the distance function of wheel ``w`` at height w.zc0: (dmin, index, t) (eq 7).
 
@@ -420,14 +459,26 @@ def side_minimum(cm: ti.template(), w: ti.template(), rf: ti.template()):
     best = BIG
     best_i = 0
     best_q = 0.0
+    # the lowest-parabola local minimum among the evaluated stencils (other_minimum)
+    g_m2 = BIG
+    g_m1 = BIG
+    q_m1 = 0.0
+    r_best = BIG
+    r_i = -1
+    r_t = 0.0
+    r_g = BIG
+    r_q = 0.0
     for i in range(n):
         px, py, pz, ok = tracing_point(cm.wheel[p, k, i, WHEEL_ETA], cm.wheel[p, k, i, WHEEL_R], cm.wheel[p, k, i, WHEEL_TAND], axle)
         q = sign * (y + py - rf.dy)
+        g_i = BIG
         if rf.rolled == 0:
             s = (q - q_lo) * inv_dq  # the same table coordinate as rail_cell computes
             if ok and s >= 0.0 and s <= s_hi and zc + pz - z_top < best:
                 zr, inside = rail_z(cm, p, k, q)
                 g = zc + pz - (zr + rf.dz)
+                if inside:
+                    g_i = g
                 if inside and g < best:
                     best = g
                     best_i = i
@@ -435,10 +486,19 @@ def side_minimum(cm: ti.template(), w: ti.template(), rf: ti.template()):
         else:
             if ok and zc + pz - z_top < best:
                 g, inside, qr = rolled_gap(cm, p, k, rf, q, zc + pz - rf.dz)
+                if inside:
+                    g_i = g
+                q = qr
                 if inside and g < best:
                     best = g
                     best_i = i
                     best_q = qr
+        r, r_ti, found = stencil_minimum(g_m2, g_m1, g_i)
+        if found == 1 and r < r_best:
+            r_best, r_i, r_t, r_g, r_q = r, i - 1, r_ti, g_m1, q_m1
+        g_m2 = g_m1
+        g_m1 = g_i
+        q_m1 = q
     if best < BIG:
         # A minimum at an end of the wheel profile or over the last cell of the rail table lies
         # where the profiles were cut off: the real contact is outside them, so there is none.
@@ -454,6 +514,7 @@ def side_minimum(cm: ti.template(), w: ti.template(), rf: ti.template()):
         den = g_left - 2.0 * best + g_right
         if g_left < BIG and g_right < BIG and den > 0.0:
             dmin, t = polished_minimum(cm, w, rf, best_i, 0.5 * (g_left - g_right) / den, best, 0.0, zc, axle)
+    dmin, best_i, t = other_minimum(cm, w, rf, dmin, best_i, t, r_i, r_t, r_g, r_q, zc, axle)
     return dmin, best_i, t
 
 
@@ -1257,6 +1318,14 @@ def side_minimum_window(cm: ti.template(), w: ti.template(), rf: ti.template(), 
     # outside the window must stay out of contact too, and the overlap regions must close inside.
     prefix = ti.Vector([BIG, BIG])
     suffix = ti.Vector([BIG, BIG])
+    g_m2 = BIG
+    g_m1 = BIG
+    q_m1 = 0.0
+    r_best = BIG
+    r_i = -1
+    r_t = 0.0
+    r_g = BIG
+    r_q = 0.0
     for i in range(lo, hi + 1):
         px, py, pz, ok = tracing_point(cm.wheel[p, k, i, WHEEL_ETA], cm.wheel[p, k, i, WHEEL_R], cm.wheel[p, k, i, WHEEL_TAND], axle)
         q = sign * (y + py - rf.dy)
@@ -1276,6 +1345,12 @@ def side_minimum_window(cm: ti.template(), w: ti.template(), rf: ti.template(), 
             best = g
             best_i = i
             best_q = qt
+        r, r_ti, found = stencil_minimum(g_m2, g_m1, g)
+        if found == 1 and r < r_best:
+            r_best, r_i, r_t, r_g, r_q = r, i - 1, r_ti, g_m1, q_m1
+        g_m2 = g_m1
+        g_m1 = g
+        q_m1 = qt
         in_skin = g < skin
         if full:
             # A point with no rail below it: half its distance d to the table (it cannot reach the
@@ -1325,6 +1400,7 @@ def side_minimum_window(cm: ti.template(), w: ti.template(), rf: ti.template(), 
         den = g_left - 2.0 * best + g_right
         if g_left < BIG and g_right < BIG and den > 0.0:
             dmin, t = polished_minimum(cm, w, rf, best_i, 0.5 * (g_left - g_right) / den, best, 0.0, zc, axle)
+    dmin, best_i, t = other_minimum(cm, w, rf, dmin, best_i, t, r_i, r_t, r_g, r_q, zc, axle)
     return dmin, best_i, t, first, last, ti.min(prefix, suffix)
 
 

@@ -251,25 +251,69 @@ def polished_minimum(d0, t, g_t):
     return np.where(use, g_t, d0), np.where(use, t, 0.0)
 
 
-def side_minimum(side, dz, y, roll, yaw, rail_dy=0.0, rail_q=None, *, zc, rail_dz=0.0, rail=None):
+def pruned_points(side, dz, zc, roll, yaw):
+    """(B, n) True where the kernel's side_minimum skips the rail lookup of a point (unrolled,
+    undisplaced rail): the point's height above the rail's highest point, zc + pz - GRID_ZMAX, is not
+    below the least gap of the points before it (such a point cannot be the minimum: its gap is
+    at least that height)."""
+    _, _, pz, _ = tracing_line(side.wheel[:, WHEEL_ETA], side.wheel[:, WHEEL_R], side.wheel[:, WHEEL_TAND],
+                               np.asarray(roll, dtype=np.float64)[:, None], np.asarray(yaw, dtype=np.float64)[:, None])
+    bound = np.asarray(zc, dtype=np.float64)[:, None] + pz - side.grid[GRID_ZMAX]
+    before = np.minimum.accumulate(np.concatenate([np.full((dz.shape[0], 1), BIG), dz[:, :-1]], axis=1), axis=1)
+    return ~(bound < before)
+
+
+def stencil_minimum(dz, evaluated):
+    """The local minimum (g_i <= g_{i-1}, g_i < g_{i+1}) with the lowest parabola value among the
+    points whose stencil (i - 1, i, i + 1) was evaluated: (index (B,), t (B,), value (B,)); index -1
+    where there is none. The kernel finds it in its scan (first of equal values)."""
+    nb, n = dz.shape
+    out_i = np.full(nb, -1, dtype=np.int64)
+    out_t = np.zeros(nb)
+    out_v = np.full(nb, BIG)
+    if n < 3:
+        return out_i, out_t, out_v
+    ev = evaluated & (dz < BIG)
+    gm, g0, gp = dz[:, :-2], dz[:, 1:-1], dz[:, 2:]
+    local = ev[:, :-2] & ev[:, 1:-1] & ev[:, 2:] & (g0 <= gm) & (g0 < gp)
+    den = np.where(local, gm - 2.0 * g0 + gp, 1.0)
+    r = np.where(local, g0 - 0.125 * (gm - gp) ** 2 / den, BIG)
+    j = np.argmin(r, axis=1)
+    rows = np.arange(nb)
+    found = r[rows, j] < BIG
+    out_i = np.where(found, j + 1, -1)
+    out_t = np.where(found, 0.5 * (gm[rows, j] - gp[rows, j]) / den[rows, j], 0.0)
+    out_v = np.where(found, r[rows, j], BIG)
+    return out_i, out_t, out_v
+
+
+def side_minimum(side, dz, y, roll, yaw, rail_dy=0.0, rail_q=None, *, zc, rail_dz=0.0, rail=None, pruned=None):
     """The kernel's side_minimum from a distance function dz (B, n) at centre height zc: (dmin, index, t).
 
     A minimum at an end of the wheel profile or over the last cell of the rail table lies where the
     profiles were cut off, so it counts as no contact (dmin = BIG). ``rail_q`` (B, n): the points'
     coordinates in the rail table (given for a rolled rail; otherwise computed from the pose).
     The parabola's vertex t is polished (:func:`polished_minimum`): dmin is the gap of the
-    interpolated wheel point at i + t, or the discrete minimum at t = 0 when that is lower.
+    interpolated wheel point at i + t, or the discrete minimum at t = 0 when that is lower. The
+    local minimum with the lowest parabola value (:func:`stencil_minimum`, over the points not
+    ``pruned``) is polished too, and taken when lower: on a steep flank a minimum a few
+    micrometres above the discrete one can dip below it between two points.
     """
+    nb = dz.shape[0]
+    rows = np.arange(nb)
     dmin, i, t = refined_minimum(dz)
     q0, dq, nv = side.grid[GRID_Q0], side.grid[GRID_DQ], side.grid[GRID_N]
-    if rail_q is None:
-        w = side.wheel[i]
-        _, py, _, _ = tracing_line(w[:, WHEEL_ETA], w[:, WHEEL_R], w[:, WHEEL_TAND], roll, yaw)
-        s = (side.sign * (np.asarray(y, dtype=np.float64) + py - rail_dy) - q0) * (1.0 / dq)
-    else:
-        s = (rail_q[np.arange(len(i)), i] - q0) * (1.0 / dq)
+
+    def table_s(idx):
+        if rail_q is None:
+            w = side.wheel[idx]
+            _, py, _, _ = tracing_line(w[:, WHEEL_ETA], w[:, WHEEL_R], w[:, WHEEL_TAND], roll, yaw)
+            return (side.sign * (np.asarray(y, dtype=np.float64) + py - rail_dy) - q0) * (1.0 / dq)
+        return (rail_q[rows, idx] - q0) * (1.0 / dq)
+
+    s = table_s(i)
     edge = (dmin < BIG) & ((i == 0) | (i == dz.shape[1] - 1) | (s < 1.0) | (s > nv - 1.0 - 1.0))
-    d0 = dz[np.arange(len(i)), i]
+    d0 = dz[rows, i]
     refined = ~edge & (dmin < d0)  # the parabola applied (den > 0): polish its vertex
     g_t = fractional_gap(side, i, t, y, zc, roll, yaw, rail_dy, rail_dz, rail)
     dmin_p, t_p = polished_minimum(d0, t, g_t)
@@ -278,7 +322,16 @@ def side_minimum(side, dz, y, roll, yaw, rail_dy=0.0, rail_q=None, *, zc, rail_d
     dmin = np.where(edge, BIG, dmin)
     i = np.where(edge, 0, i)
     t = np.where(edge, 0.0, t)
-    return dmin, i, t
+    # The lowest-parabola local minimum, where it is another point than the discrete minimum.
+    evaluated = np.ones(dz.shape, dtype=bool) if pruned is None else ~pruned
+    r_i, r_t, _ = stencil_minimum(dz, evaluated)
+    r_idx = np.maximum(r_i, 0)
+    s_r = table_s(r_idx)
+    other = (dmin < BIG) & (r_i >= 0) & (r_i != i) & (s_r >= 1.0) & (s_r <= nv - 1.0 - 1.0)
+    v, tr = polished_minimum(dz[rows, r_idx], r_t, fractional_gap(side, r_idx, r_t, y, zc, roll, yaw, rail_dy,
+                                                                 rail_dz, rail))
+    take = other & (v < dmin)
+    return np.where(take, v, dmin), np.where(take, r_idx, i), np.where(take, tr, t)
 
 
 def _dmins(sides, y, zc, roll, yaw):
@@ -286,7 +339,7 @@ def _dmins(sides, y, zc, roll, yaw):
     out = []
     for side in sides:
         dz, _ = distance_function(side.wheel, side.table, side.grid, side.sign, y, zc, roll, yaw)
-        dmin, i, _ = side_minimum(side, dz, y, roll, yaw, zc=zc)
+        dmin, i, _ = side_minimum(side, dz, y, roll, yaw, zc=zc, pruned=pruned_points(side, dz, zc, roll, yaw))
         w = side.wheel[i]
         _, py, pz, _ = tracing_line(w[:, WHEEL_ETA], w[:, WHEEL_R], w[:, WHEEL_TAND], roll, yaw)
         _, dzdq, _, _ = rail_lookup(side.table, side.grid, side.sign * (np.asarray(y, dtype=np.float64) + py))
@@ -600,7 +653,8 @@ def solve_static_numpy(model, y, yaw, options, *, return_distance=False, chunk_p
                 if return_distance:
                     dist[idx, k] = gap
                     dist_y[idx, k] = yt
-                _, imin, tmin = side_minimum(side, dz, y[idx], sol["roll"], yaw[idx], zc=sol["zc0"])
+                _, imin, tmin = side_minimum(side, dz, y[idx], sol["roll"], yaw[idx], zc=sol["zc0"],
+                                             pruned=pruned_points(side, dz, sol["zc0"], sol["roll"], yaw[idx]))
                 for m, b in enumerate(idx):
                     if sol["status"][m] == STATUS_NO_CONTACT:
                         side_out[b, k, S_C1] = -1
