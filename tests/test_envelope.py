@@ -226,9 +226,8 @@ def test_forces_envelope(pair):
         f = forces_at_pose(model, pose, motion, rails)
         stats[label] = _assert_forces(f, f"{pair} {label}", physical=physical)
         k = min(len(pose), max(2, N_NUMPY // len(PAIRS) // 2))
-        # At the inputs' limits the NumPy reference takes the sqrt of a negative overlap on the way
-        # (geometry/reference.py, not in its outputs: test_reference_sqrt_at_the_limits below)
-        with np.errstate(invalid="ignore" if not physical else "raise"):
+        # no invalid operation on the way, at the inputs' limits too (test_reference_sqrt_at_the_limits)
+        with np.errstate(invalid="raise"):
             ref = forces_at_pose(model, pose[:k], motion[:k], rails[:k], backend="numpy")
         np.testing.assert_array_equal(ref.side[:, :, T.S_NCONT], f.side[:k, :, T.S_NCONT])
         for name in ("side", "wheel", "wheelset"):
@@ -239,14 +238,14 @@ def test_forces_envelope(pair):
     print(pair, stats)
 
 
-@pytest.mark.xfail(strict=True, reason="geometry (lead's area): a pose without a solution (no bracket for the roll "
-                   "iteration, beyond flange contact) keeps C1 valid with its numbers in StaticContactResult.valid/"
-                   "n_contacts; only rows()/the CSV blank them. Reported in issue 13's note, not fixed here.")
 def test_unsolved_static_pose_reports_no_contact_in_memory():
+    """Was a strict xfail: a pose without a solution kept C1 valid in StaticContactResult."""
     model = _model(("S1002", "S1002", "UIC60", "UIC60"))
-    res = solve_static(model, np.array([0.055]), 0.0)
-    assert int(res.status[0]) == int(T.Status.NO_BRACKET)
-    assert not res.valid[0].any() and np.all(res.n_contacts[0] == 0)
+    for backend in ("taichi", "numpy"):
+        res = solve_static(model, np.array([0.055]), 0.0, backend=backend)
+        assert int(res.status[0]) == int(T.Status.NO_BRACKET)
+        assert not res.valid[0].any() and np.all(res.n_contacts[0] == 0) and np.all(res.c1[0] == -1)
+        assert np.all(res.c1_field("rolling_radius")[0] == 0.0) and not res.overflow[0].any()
 
 
 def test_conformal_contact_force_is_physical():
@@ -267,11 +266,9 @@ def test_conformal_contact_force_is_physical():
     assert f.contact[0, 0, 0, T.C_SEMI_A] < 0.05  # a contact patch, not a 1 m "ellipse"
 
 
-@pytest.mark.xfail(strict=True, raises=RuntimeWarning,
-                   reason="geometry reference (lead's area): at the inputs' limits (roll 0.17 rad, rails displaced "
-                   "31-43 mm, rolled 60-95 mrad) the NumPy reference takes np.sqrt of a negative overlap "
-                   "(reference.py, the overlap width); its outputs stay finite and equal to the kernel's. Reported.")
 def test_reference_sqrt_at_the_limits():
+    """Was a strict xfail: a contact angle past 90 deg on a rolled rail gave the overlap-curvature
+    parabola a negative coefficient, whose width the reference took the square root of."""
     model = _model(("LMA", "LMA", "uic60_true", "uic60_true"))
     pose = np.array([[-0.040373163815852285, 0.002436925157820624, 0.17110138082940776, -0.0465030268439465]])
     motion = np.array([[3.174042556158674, -0.46853781533760763, 0.7555664290460253, -0.863802803705503,
@@ -283,3 +280,124 @@ def test_reference_sqrt_at_the_limits():
     with warnings.catch_warnings():
         warnings.simplefilter("error", RuntimeWarning)
         forces_at_pose(model, pose, motion, rails, backend="numpy")
+
+
+# Issue 12's envelope defects. Each wheel's dmin was the parabola through its discrete minimum:
+# where the minimum moved to the next wheel point on a steep flank that value jumped (by up to
+# 13 um), the roll iteration's bracket closed on the jump ("did not converge"), and a second
+# minimum's parabola could lie below it (a contact gap below zero). The vertex is now polished by
+# the gap of the interpolated wheel point (the reported point) and the lowest-parabola minimum is
+# polished too (docs/geometry.md, "Refined minima").
+
+#: Poses that did not converge before (pair, y [m], yaw [rad]), with the residual they stopped at.
+NOT_CONVERGED_BEFORE = [
+    (("LMA",) * 2 + ("UIC60",) * 2, -0.014547029926244077, 0.0024369582935294468),  # 0.7 um
+    (("LMA",) * 2 + ("site_b_worn",) * 2, -0.010490113705631306, -0.035974132859754586),  # 0.94 um
+    (("LMA",) * 2 + ("uic60_true",) * 2, -0.011705402206799578, 0.026572118931978667),  # 0.36 um
+    (("LMA_hollow_worn",) * 2 + ("UIC60",) * 2, 0.0008054442678347568, 0.006393644164504962),  # 7 nm
+    (("LMA_hollow_worn",) * 2 + ("site_b_worn",) * 2, 0.010771109051554581, -0.007421531820549186),  # 0.16 um
+    (("worn_high_mileage",) * 2 + ("UIC60",) * 2, -0.01172842489598886, -0.04077602466840366),  # 3.5 um
+    (("worn_high_mileage",) * 2 + ("site_b_worn",) * 2, 0.012264830166290937, -0.04710838951671801),  # 4.5 um
+    (("worn_high_mileage",) * 2 + ("uic60_true",) * 2, 0.026629625241770864, -0.03962559053329504),  # 3.6 um
+    (("worn_high_mileage",) * 2 + ("uic60_true",) * 2, -0.007175869415139216, 0.047286261608389085),  # 0.84 um
+]
+
+#: Poses with a contact gap below zero before (pair, y [m], yaw [rad]), with that gap.
+NEGATIVE_GAP_BEFORE = [
+    (("worn_high_mileage",) * 2 + ("UIC60",) * 2, -0.00714697011430325, 0.043618141335400526),  # -7.4 um
+    (("LMA",) * 2 + ("site_b_worn",) * 2, -0.006031839562235117, 0.003403488434307045),  # -1.45 um
+    (("worn_high_mileage",) * 2 + ("uic60_true",) * 2, -0.006160185574860463, -0.005873985350574928),  # -0.36 um
+]
+
+N_FLANK = 6_000 if fuzz_long() else 400  # per pair
+
+
+@pytest.mark.parametrize("backend", ["taichi", "numpy"])
+def test_roll_iteration_converged_where_it_did_not(backend):
+    for pair, y, yaw in NOT_CONVERGED_BEFORE:
+        res = solve_static(_model(pair), np.array([y]), np.array([yaw]), backend=backend)
+        assert int(res.status[0]) == int(T.Status.OK), (pair, y, yaw, res.residual[0])
+        assert res.residual[0] <= 1e-9
+
+
+@pytest.mark.parametrize("pair", PAIRS, ids=lambda p: "-".join(dict.fromkeys(p)))
+def test_roll_iteration_converges_on_flanks(pair):
+    """A seeded sample of the region where the adversarial try found its 22 poses (|y| 10-40 mm,
+    every yaw): no pose stops short of eps_t, and the roll iteration stays short."""
+    rng = np.random.default_rng(_seed(pair) + 2)
+    y = rng.choice([-1.0, 1.0], N_FLANK) * rng.uniform(0.010, 0.040, N_FLANK)
+    yaw = rng.uniform(-0.050, 0.050, N_FLANK)
+    res = solve_static(_model(pair), y, yaw)
+    assert not np.any(res.status == int(T.Status.NOT_CONVERGED)), (y[res.status == 2], yaw[res.status == 2])
+    solved = res.status == int(T.Status.OK)
+    assert np.all(res.residual[solved] <= 1e-9)
+
+
+def _gaps_of_solved(res):
+    solved = (res.status == int(T.Status.OK))[:, None, None] & res.valid
+    return res.contact["gap"][solved], res.c1_field("gap")[res.status == int(T.Status.OK)]
+
+
+def test_contact_gaps_are_not_below_zero():
+    """Every static contact's gap is >= -GAP_TOLERANCE; C1 (the deepest) is at most zero (rounding)."""
+    from taichi_wr.geometry._common import GAP_TOLERANCE  # noqa: PLC0415
+
+    for pair, y, yaw in NEGATIVE_GAP_BEFORE:
+        for backend in ("taichi", "numpy"):
+            gaps, c1 = _gaps_of_solved(solve_static(_model(pair), np.array([y]), np.array([yaw]), backend=backend))
+            assert gaps.min() >= -GAP_TOLERANCE and np.all(c1 < 1e-15), (pair, backend, gaps)
+    worst = 0.0
+    for pair in PAIRS:
+        rng = np.random.default_rng(_seed(pair) + 3)
+        res = solve_static(_model(pair), rng.uniform(-0.045, 0.045, N_FLANK), rng.uniform(-0.05, 0.05, N_FLANK))
+        gaps, c1 = _gaps_of_solved(res)
+        assert np.all(c1 < 1e-15), pair
+        worst = min(worst, gaps.min())
+        assert gaps.min() >= -GAP_TOLERANCE, (pair, gaps.min())
+    print(f"least contact gap: {worst * 1e6:.3g} um (tolerance {GAP_TOLERANCE * 1e6:.3g} um)")
+
+
+def _reported_point_overlap(model, res, rails):
+    """(B, 2, C) the vertical overlap of each reported contact point [m], from its track-frame
+    wheel point (C_Y, C_Z) and the rail below it evaluated again (NaN in empty slots)."""
+    from taichi_wr.geometry.reference import RolledRail, _Side, rail_lookup  # noqa: PLC0415
+
+    out = np.full(res.valid.shape, np.nan)
+    for k in range(2):
+        side = _Side(model, 0, k)
+        for b, c in zip(*np.nonzero(res.valid[:, k])):
+            dy, dz, roll = rails[b, k, T.RAIL_DY], rails[b, k, T.RAIL_DZ], rails[b, k, T.RAIL_ROLL]
+            q = np.asarray(side.sign * (res.contact["y"][b, k, c] - dy))
+            zw = np.asarray(res.contact["z"][b, k, c])
+            if roll == 0.0:
+                gap = zw - (rail_lookup(side.table, side.grid, q)[0] + dz)
+            else:
+                gap = RolledRail(side, dy, dz, roll).gap(side, q, zw - dz)[0]
+            out[b, k, c] = -gap
+    return out
+
+
+@pytest.mark.parametrize("pair", PAIRS, ids=lambda p: "-".join(dict.fromkeys(p)))
+def test_at_pose_overlap_is_that_of_the_reported_point(pair):
+    """At a pose the penetration (dmin < 0) and every contact's vertical overlap are the overlap of
+    the reported contact point itself (before: up to 0.25 mm apart at deep poses on steep flanks,
+    0.055 mm in the operating envelope). Operating envelope and the inputs' limits."""
+    from taichi_wr.geometry import solve_at_pose  # noqa: PLC0415
+
+    model = _model(pair)
+    rng = np.random.default_rng(_seed(pair) + 4)
+    n = max(20, N_FLANK // 4)
+    for label, (pose, _, rails) in (("envelope", _envelope_inputs(model, rng, n)), ("limits", _limit_inputs(rng, n))):
+        for backend in ("taichi", "numpy") if label == "envelope" else ("taichi",):
+            k = len(pose) if backend == "taichi" else min(len(pose), 10)
+            res = solve_at_pose(model, pose[:k, 0], pose[:k, 1], pose[:k, 2], pose[:k, 3], rails[:k, :, T.RAIL_DY],
+                                rails[:k, :, T.RAIL_DZ], rail_roll=rails[:k, :, T.RAIL_ROLL], backend=backend)
+            point = _reported_point_overlap(model, res, rails[:k])
+            err = np.abs(np.where(res.valid, point - res.vertical_overlap, 0.0))
+            scale = np.maximum(1.0, np.abs(np.where(res.valid, point, 0.0)) / 1e-3)  # relative at overlaps > 1 mm
+            assert np.all(err <= 1e-12 * scale), (label, backend, err.max())
+            c1 = res.c1_field("gap")
+            assert np.all(np.abs(c1[res.n_contacts > 0]) < 1e-15)
+            touching = res.n_contacts > 0  # the wheel's penetration -dmin is C1's point overlap
+            at_c1 = np.take_along_axis(point, np.clip(res.c1, 0, None)[..., None], axis=2)[..., 0]
+            np.testing.assert_allclose(-res.dmin[touching], at_c1[touching], rtol=1e-12, atol=1e-15)

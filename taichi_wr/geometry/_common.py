@@ -53,6 +53,15 @@ STATUS_NOT_CONVERGED = int(Status.NOT_CONVERGED)
 STATUS_NO_CONTACT = int(Status.NO_CONTACT)
 STATUS_TEXT = {int(s): s.text for s in (Status.OK, Status.NO_BRACKET, Status.NOT_CONVERGED, Status.NO_CONTACT)}
 
+#: How far below zero the gap of a static contact other than C1 can be [m] (docs/geometry.md,
+#: "Refined minima"): each wheel's dmin is the lower of its discrete minimum and its lowest-parabola
+#: local minimum, both polished by the gap of the interpolated wheel point; a third local minimum
+#: whose interpolated point dips lower is not seen by the roll iteration. Measured: -0.23 um at
+#: worst on 7e5 random poses of the envelope's profile pairs (400 points), rounding (1e-16 m) on
+#: 1e5 poses of S1002/UIC60 at the default 1200 points;
+#: tests/test_envelope.py::test_contact_gaps_are_not_below_zero.
+GAP_TOLERANCE = 5.0e-7
+
 #: G-law constants of the seed's eq 17 [m N^-2/3 with R in m].
 G_LAW = {"conical": (4.57e-8, -0.149), "worn": (3.68e-8, -0.115)}
 

@@ -1501,7 +1501,7 @@ def overlap_curvature(cm: ti.template(), contact_out: ti.template(), w: ti.templ
                 c2 = b_point / cos3
                 w_left = overlap_crossing(cm, p, k, gaps, b, i_c, -1, left, eta_c)
                 w_right = overlap_crossing(cm, p, k, gaps, b, i_c, 1, right, eta_c)
-                if b_point > 0.0:
+                if b_point > 0.0 and c2 > 0.0:  # cos(angle) < 0 (a rolled rail past vertical): no parabola
                     exact = ti.sqrt(overlap / c2)
                     if w_left > 0.0:
                         sampled = parabola_crossing(cm, p, k, i_c, -1, eta_c, overlap, c2)

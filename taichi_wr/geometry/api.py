@@ -338,7 +338,12 @@ def solve_static(
 
 def result_from_raw(model, y, yaw, raw) -> StaticContactResult:
     pose, side, contact = raw["pose"], raw["side"], raw["contact"]
-    n_contacts = side[:, :, ids.S_NCONT].astype(np.int64)
+    status = pose[:, ids.P_STATUS].astype(np.int64)
+    # A pose without a solution (no bracket for the roll iteration, no rail below a wheel) is a
+    # state: no contact is reported for it in memory either (the kernels evaluate the contacts at
+    # the best roll found, which is no first-contact pose), as in rows() and the CSV.
+    unsolved = np.isin(status, (ids.STATUS_NO_BRACKET, ids.STATUS_NO_CONTACT))[:, None]
+    n_contacts = np.where(unsolved, 0, side[:, :, ids.S_NCONT].astype(np.int64))
     valid = np.arange(ids.MAX_CONTACTS)[None, None, :] < n_contacts[:, :, None]
     fields = {name: np.where(valid, contact[..., col], 0.0) for name, col in _CONTACT_FIELDS.items()}
     distance = raw.get("distance")
@@ -350,12 +355,12 @@ def result_from_raw(model, y, yaw, raw) -> StaticContactResult:
         yaw=yaw,
         roll=pose[:, ids.P_ROLL],
         dz=pose[:, ids.P_ZC] - model.layout.r0_mean,
-        status=pose[:, ids.P_STATUS].astype(np.int64),
+        status=status,
         iterations=pose[:, ids.P_ITER].astype(np.int64),
         residual=pose[:, ids.P_RESID],
         n_contacts=n_contacts,
-        overflow=side[:, :, ids.S_OVERFLOW] > 0.5,
-        c1=side[:, :, ids.S_C1].astype(np.int64),
+        overflow=(side[:, :, ids.S_OVERFLOW] > 0.5) & ~unsolved,
+        c1=np.where(unsolved, -1, side[:, :, ids.S_C1].astype(np.int64)),
         dmin=np.where(side[:, :, ids.S_DMIN] >= 0.5 * ids.BIG, np.inf, side[:, :, ids.S_DMIN]),
         contact=fields,
         valid=valid,
@@ -464,5 +469,7 @@ def solve_at_pose(
     res = result_from_raw(model, y, yaw, {"pose": pose_out, "side": side, "contact": contact[..., : ids.C_NCOL]})
     res.vertical_overlap = np.where(res.valid, contact[..., C_VERTICAL_OVERLAP], 0.0)
     res.normal_approach = np.where(res.valid, contact[..., C_NORMAL_APPROACH], 0.0)
-    res.residual = np.abs(res.dmin[:, 0] - res.dmin[:, 1])  # inf where a wheel has no rail below
+    with np.errstate(invalid="ignore"):  # inf - inf where both wheels have no rail below
+        residual = np.abs(res.dmin[:, 0] - res.dmin[:, 1])
+    res.residual = np.where(np.isfinite(res.dmin).all(axis=1), residual, np.inf)  # inf where a wheel has no rail below
     return res

@@ -767,7 +767,7 @@ def overlap_curvature(eta, gaps, contact, count):
             cos3 = cos_d * cos_d * cos_d
             c2 = b_point / cos3
             widths = [_crossing(eta, gaps, i_c, -1, left, eta_c), _crossing(eta, gaps, i_c, 1, right, eta_c)]
-            if b_point > 0.0:
+            if b_point > 0.0 and c2 > 0.0:  # cos(angle) < 0 (a rolled rail past vertical): no parabola
                 exact = np.sqrt(overlap / c2)
                 parabola = -overlap + c2 * (eta - eta_c) ** 2
                 for side, (step, end) in enumerate(((-1, 0), (1, n - 1))):
