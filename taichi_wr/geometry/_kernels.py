@@ -347,9 +347,23 @@ def point_gap(cm: ti.template(), w: ti.template(), rf: ti.template(), i: ti.i32,
 
 
 @ti.func
+def hermite_radius(cm: ti.template(), p: ti.i32, k: ti.i32, i: ti.i32, j: ti.i32, s: ti.f64) -> ti.f64:
+    """The wheel radius [m] at the fraction s of the way from point i to point j (eta linear in
+    s), cubic Hermite from the points' radii and slopes dR/d eta: on the profile to O(h^4), where
+    a linear R lies on its chord (h^2 kappa / 8 inside a convex flange, as much as a refinement
+    gains). Symmetric: (i, j, s) and (j, i, 1 - s) give the same radius."""
+    d = cm.wheel[p, k, j, WHEEL_ETA] - cm.wheel[p, k, i, WHEEL_ETA]
+    s2 = s * s
+    s3 = s2 * s
+    return ((2.0 * s3 - 3.0 * s2 + 1.0) * cm.wheel[p, k, i, WHEEL_R] + (s3 - 2.0 * s2 + s) * d * cm.wheel[p, k, i, WHEEL_TAND]
+            + (3.0 * s2 - 2.0 * s3) * cm.wheel[p, k, j, WHEEL_R] + (s3 - s2) * d * cm.wheel[p, k, j, WHEEL_TAND])
+
+
+@ti.func
 def fractional_gap(cm: ti.template(), w: ti.template(), rf: ti.template(), i: ti.i32, t: ti.f64, zc: ti.f64, axle: ti.template()) -> ti.f64:
-    """Gap [m] of the wheel point interpolated at index i + t (linearly, as :func:`write_contact`
-    reports it) at centre height zc; BIG where it has no rail below."""
+    """Gap [m] of the wheel point interpolated at index i + t (eta and tan delta linearly, R by
+    :func:`hermite_radius`, as :func:`write_contact` reports it) at centre height zc; BIG where
+    it has no rail below."""
     p = w.p
     k = w.k
     n = cm.wheel.shape[2]
@@ -359,7 +373,7 @@ def fractional_gap(cm: ti.template(), w: ti.template(), rf: ti.template(), i: ti
     j = ti.min(ti.max(j, 0), n - 1)
     wt = ti.abs(t)
     eta = (1 - wt) * cm.wheel[p, k, i, WHEEL_ETA] + wt * cm.wheel[p, k, j, WHEEL_ETA]
-    radius = (1 - wt) * cm.wheel[p, k, i, WHEEL_R] + wt * cm.wheel[p, k, j, WHEEL_R]
+    radius = hermite_radius(cm, p, k, i, j, wt)
     tand = (1 - wt) * cm.wheel[p, k, i, WHEEL_TAND] + wt * cm.wheel[p, k, j, WHEEL_TAND]
     px, py, pz, ok = tracing_point(eta, radius, tand, axle)
     q = side_sign(k) * (w.y + py - rf.dy)
@@ -655,7 +669,7 @@ def write_contact(cm: ti.template(), contact_out: ti.template(), w: ti.template(
     j = ti.min(ti.max(j, 0), n - 1)
     wt = ti.abs(t)
     eta = (1 - wt) * cm.wheel[p, k, i, WHEEL_ETA] + wt * cm.wheel[p, k, j, WHEEL_ETA]
-    radius = (1 - wt) * cm.wheel[p, k, i, WHEEL_R] + wt * cm.wheel[p, k, j, WHEEL_R]
+    radius = hermite_radius(cm, p, k, i, j, wt)  # the point fractional_gap evaluates
     tand = (1 - wt) * cm.wheel[p, k, i, WHEEL_TAND] + wt * cm.wheel[p, k, j, WHEEL_TAND]
     px, py, pz, ok = tracing_point(eta, radius, tand, axle_direction(w.roll, w.yaw))
     sign = side_sign(k)

@@ -221,6 +221,16 @@ class _Side:
         self.sign = SIDE_SIGNS[k]
 
 
+def hermite_radius(wheel, i, j, s):
+    """The kernel's hermite_radius: R at the fraction s from wheel point i to j, cubic Hermite
+    from the radii and slopes dR/d eta (eta linear in s)."""
+    d = wheel[j, WHEEL_ETA] - wheel[i, WHEEL_ETA]
+    s2 = s * s
+    s3 = s2 * s
+    return ((2.0 * s3 - 3.0 * s2 + 1.0) * wheel[i, WHEEL_R] + (s3 - 2.0 * s2 + s) * d * wheel[i, WHEEL_TAND]
+            + (3.0 * s2 - 2.0 * s3) * wheel[j, WHEEL_R] + (s3 - s2) * d * wheel[j, WHEEL_TAND])
+
+
 def fractional_gap(side, i, t, y, zc, roll, yaw, rail_dy=0.0, rail_dz=0.0, rail=None):
     """Gap [m] of the wheel point interpolated at index i + t (the point write_contact reports),
     at centre height zc: the kernel's ``fractional_gap``. i, t, y, zc, roll, yaw broadcast (B,);
@@ -231,7 +241,8 @@ def fractional_gap(side, i, t, y, zc, roll, yaw, rail_dy=0.0, rail_dz=0.0, rail=
     j = np.clip(np.where(t < 0.0, i - 1, i + 1), 0, n - 1)
     wt = np.abs(t)
     wi, wj = side.wheel[i], side.wheel[j]
-    eta, radius, tand = ((1 - wt) * wi[..., c] + wt * wj[..., c] for c in (WHEEL_ETA, WHEEL_R, WHEEL_TAND))
+    eta, tand = ((1 - wt) * wi[..., c] + wt * wj[..., c] for c in (WHEEL_ETA, WHEEL_TAND))
+    radius = hermite_radius(side.wheel, i, j, wt)
     _, py, pz, ok = tracing_line(eta, radius, tand, roll, yaw)
     y = np.asarray(y, dtype=np.float64)
     zc = np.asarray(zc, dtype=np.float64)
@@ -502,6 +513,7 @@ def contact_properties(side, i, t, y, zc_final, roll, yaw, rail_dy=0.0, rail_dz=
     j = min(max(i + (1 if t >= 0 else -1), 0), n - 1)
     w = abs(t)
     wp = (1 - w) * side.wheel[i] + w * side.wheel[j]
+    wp[WHEEL_R] = hermite_radius(side.wheel, i, j, w)  # the point fractional_gap evaluates
     px, py, pz, _ = tracing_line(wp[WHEEL_ETA], wp[WHEEL_R], wp[WHEEL_TAND], roll, yaw)
     yt = y + py
     extra_angle = 0.0
