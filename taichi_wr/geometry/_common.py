@@ -56,9 +56,8 @@ STATUS_TEXT = {int(s): s.text for s in (Status.OK, Status.NO_BRACKET, Status.NOT
 #: How far below zero the gap of a static contact other than C1 can be [m] (docs/geometry.md,
 #: "Refined minima"): each wheel's dmin is the lower of its discrete minimum and its lowest-parabola
 #: local minimum, both polished by the gap of the interpolated wheel point; a third local minimum
-#: whose interpolated point dips lower is not seen by the roll iteration. Measured: -0.23 um at
-#: worst on 7e5 random poses of the envelope's profile pairs (400 points), rounding (1e-16 m) on
-#: 1e5 poses of S1002/UIC60 at the default 1200 points;
+#: whose interpolated point dips lower is not seen by the roll iteration. Measured: -4.6 nm at
+#: worst on 7e5 random poses of the envelope's profile pairs (400 points per wheel);
 #: tests/test_envelope.py::test_contact_gaps_are_not_below_zero.
 GAP_TOLERANCE = 5.0e-7
 

@@ -457,7 +457,9 @@ def side_minimum(cm: ti.template(), w: ti.template(), rf: ti.template()):
     highest point of the interpolated rail (GRID_ZMAX, cell maxima included; for a rolled rail the
     bound ``rf.top``) already exceeds the best gap so far cannot be the minimum, and a point with
     no rail below it has gap BIG; neither needs the rail lookup. The neighbours of the final
-    minimum are evaluated exactly afterwards for the parabola.
+    minimum are evaluated exactly afterwards for the parabola, whose vertex is polished
+    (:func:`polished_minimum`); the lowest-parabola local minimum among the evaluated points is
+    polished too and taken where lower (:func:`other_minimum`; docs/geometry.md "Refined minima").
     """
     p = w.p
     k = w.k
