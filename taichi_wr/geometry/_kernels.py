@@ -617,17 +617,35 @@ def side_minimum_range(cm: ti.template(), w: ti.template(), lo: ti.i32, hi: ti.i
     i_end = hi
     if restrict == 1 and lo == 0 and hi == n - 1:
         i_start, i_end = table_range(cm, w, axle)
+    # the lowest-parabola local minimum among the evaluated stencils (as in side_minimum)
+    g_m2 = BIG
+    g_m1 = BIG
+    q_m1 = 0.0
+    r_best = BIG
+    r_i = -1
+    r_t = 0.0
+    r_g = BIG
+    r_q = 0.0
     for i in range(i_start, i_end + 1):
         px, py, pz, ok = tracing_point(cm.wheel[p, k, i, WHEEL_ETA], cm.wheel[p, k, i, WHEEL_R], cm.wheel[p, k, i, WHEEL_TAND], axle)
         q = sign * (y + py - 0.0)
         s = (q - q_lo) * inv_dq
+        g_i = BIG
         if ok and s >= 0.0 and s <= s_hi and zc + pz - z_top < best:
             zr, inside = rail_z(cm, p, k, q)
             g = zc + pz - (zr + 0.0)
+            if inside:
+                g_i = g
             if inside and g < best:
                 best = g
                 best_i = i
                 best_q = q
+        r, r_ti, found = stencil_minimum(g_m2, g_m1, g_i)
+        if found == 1 and r < r_best:
+            r_best, r_i, r_t, r_g, r_q = r, i - 1, r_ti, g_m1, q_m1
+        g_m2 = g_m1
+        g_m1 = g_i
+        q_m1 = q
     edge = 0
     if lo > 0 or hi < n - 1:
         if best >= BIG:
@@ -643,14 +661,14 @@ def side_minimum_range(cm: ti.template(), w: ti.template(), lo: ti.i32, hi: ti.i
             best_i = 0
     dmin = best
     t = 0.0
+    rf = rail_frame(cm, p, k, 0.0, 0.0, 0.0)
     if best < BIG and best_i > 0 and best_i < n - 1:
-        rf = rail_frame(cm, p, k, 0.0, 0.0, 0.0)
         g_left = point_gap(cm, w, rf, best_i - 1, zc, axle)
         g_right = point_gap(cm, w, rf, best_i + 1, zc, axle)
         den = g_left - 2.0 * best + g_right
         if g_left < BIG and g_right < BIG and den > 0.0:
-            t = 0.5 * (g_left - g_right) / den
-            dmin = best - 0.125 * (g_left - g_right) ** 2 / den
+            dmin, t = polished_minimum(cm, w, rf, best_i, 0.5 * (g_left - g_right) / den, best, 0.0, zc, axle)
+    dmin, best_i, t = other_minimum(cm, w, rf, dmin, best_i, t, r_i, r_t, r_g, r_q, zc, axle)
     return dmin, best_i, t, edge
 
 
@@ -855,9 +873,9 @@ def candidate_span(cm: ti.template(), w: ti.template(), dmin: ti.f64, approach: 
     interpolated rail) and U_i = |pz_{i+1} - pz_i| + S |q_{i+1} - q_i| >= |g_{i+1} - g_i| (S =
     slope_near of q_i's cell: the steepest rail slope within WINDOW_LATERAL_REACH of it; U_i = BIG
     beyond that reach; 0 next to a point with no rail below, where no parabola is made). A local
-    minimum's refined gap is G_i - (d1 - d2)^2 / (8 (d1 + d2)) with d1 = G_{i-1} - G_i in
-    [0, U_{i-1}], d2 = G_{i+1} - G_i in (0, U_i], so >= L_i - (U_{i-1} + U_i) / 8: a point with
-    L_i - (U_{i-1} + U_i) / 8 > ``thresh`` (>= approach) is no candidate. The rail is looked up for
+    minimum's refined gap is the polished one (:func:`polished_minimum`): the gap of the point
+    interpolated at most half a step from point i, >= G_i - max(U_{i-1}, U_i) / 2, so a point with
+    L_i - (U_{i-1} + U_i) / 2 > ``thresh`` (>= approach) is no candidate. The rail is looked up for
     every other point and for both neighbours of each; a point not looked up enters the pass only
     as "gap > approach" (it is > L_i > thresh), which is all the test needs of it.
 
@@ -879,6 +897,7 @@ def candidate_span(cm: ti.template(), w: ti.template(), dmin: ti.f64, approach: 
     z_top = cm.grid[p, k, GRID_ZMAX]
     j_max = cm.grid[p, k, GRID_N] - 1.0
     r_first, r_last = table_range(cm, w, axle)
+    rf = rail_frame(cm, p, k, 0.0, 0.0, 0.0)
     first = -1
     last = -1
     lo = 0
@@ -927,7 +946,9 @@ def candidate_span(cm: ti.template(), w: ti.template(), dmin: ti.f64, approach: 
                 u_new = ti.abs(pz_s - pza) + cm.slope_near[p, k, j] * dq_s
         p_new = 0
         if use_a == 1:
-            if not (la - 0.125 * (u_a + u_new) > thresh):
+            # 0.5, not the parabola's 1 / 8: a polished refined gap (polished_minimum) is the gap
+            # of a point up to half a step away, at least L_i - max(U_{i-1}, U_i) / 2
+            if not (la - 0.5 * (u_a + u_new) > thresh):
                 p_new = 1
         pt = s - 2  # the point whose gap enters now
         if pt >= r_first:
@@ -951,7 +972,7 @@ def candidate_span(cm: ti.template(), w: ti.template(), dmin: ti.f64, approach: 
                     gref = g_prev
                     den = g_prev2 - 2.0 * g_prev + g_cur
                     if i > 0 and i < n - 1 and g_prev2 < BIG and g_cur < BIG and den > 0.0:
-                        gref = g_prev - 0.125 * (g_prev2 - g_cur) ** 2 / den
+                        gref, t_c = polished_minimum(cm, w, rf, i, 0.5 * (g_prev2 - g_cur) / den, g_prev, dmin, zc, axle)
                     if gref <= approach:
                         is_candidate = 1
                 if is_candidate == 1:
@@ -1728,6 +1749,13 @@ def kernel_static_contact(
                                     scan = 0
                             if scan == 1:
                                 count, overflow = side_contacts(cm, contact_out, w, rf, dmin, approach, search.eps_s, None, lo, hi)
+                                if half > 0:
+                                    # A local minimum whose polished value is below dmin (a contact
+                                    # gap < 0): the exhaustive side_minimum may take that basin
+                                    # (other_minimum), which a window did not see.
+                                    for c in range(MAX_CONTACTS):
+                                        if c < count and contact_out[b, k, c, C_GAP] < -PRUNE_MARGIN:
+                                            missed = 1
                         store_side_outputs(contact_out, side_out, w, count, overflow)
                 if missed == 1:
                     half = 0
