@@ -347,6 +347,109 @@ def point_gap(cm: ti.template(), w: ti.template(), rf: ti.template(), i: ti.i32,
 
 
 @ti.func
+def hermite_radius(cm: ti.template(), p: ti.i32, k: ti.i32, i: ti.i32, j: ti.i32, s: ti.f64) -> ti.f64:
+    """The wheel radius [m] at the fraction s of the way from point i to point j (eta linear in
+    s), cubic Hermite from the points' radii and slopes dR/d eta: on the profile to O(h^4), where
+    a linear R lies on its chord (h^2 kappa / 8 inside a convex flange, as much as a refinement
+    gains). Symmetric: (i, j, s) and (j, i, 1 - s) give the same radius."""
+    d = cm.wheel[p, k, j, WHEEL_ETA] - cm.wheel[p, k, i, WHEEL_ETA]
+    s2 = s * s
+    s3 = s2 * s
+    return ((2.0 * s3 - 3.0 * s2 + 1.0) * cm.wheel[p, k, i, WHEEL_R] + (s3 - 2.0 * s2 + s) * d * cm.wheel[p, k, i, WHEEL_TAND]
+            + (3.0 * s2 - 2.0 * s3) * cm.wheel[p, k, j, WHEEL_R] + (s3 - s2) * d * cm.wheel[p, k, j, WHEEL_TAND])
+
+
+@ti.func
+def fractional_gap(cm: ti.template(), w: ti.template(), rf: ti.template(), i: ti.i32, t: ti.f64, zc: ti.f64, axle: ti.template()) -> ti.f64:
+    """Gap [m] of the wheel point interpolated at index i + t (eta and tan delta linearly, R by
+    :func:`hermite_radius`, as :func:`write_contact` reports it) at centre height zc; BIG where
+    it has no rail below."""
+    p = w.p
+    k = w.k
+    n = cm.wheel.shape[2]
+    j = i + 1
+    if t < 0.0:
+        j = i - 1
+    j = ti.min(ti.max(j, 0), n - 1)
+    wt = ti.abs(t)
+    eta = (1 - wt) * cm.wheel[p, k, i, WHEEL_ETA] + wt * cm.wheel[p, k, j, WHEEL_ETA]
+    radius = hermite_radius(cm, p, k, i, j, wt)
+    tand = (1 - wt) * cm.wheel[p, k, i, WHEEL_TAND] + wt * cm.wheel[p, k, j, WHEEL_TAND]
+    px, py, pz, ok = tracing_point(eta, radius, tand, axle)
+    q = side_sign(k) * (w.y + py - rf.dy)
+    gap = BIG
+    if rf.rolled == 0:
+        zr, inside = rail_z(cm, p, k, q)
+        if ok and inside:
+            gap = zc + pz - (zr + rf.dz)
+    else:
+        g, inside, qr = rolled_gap(cm, p, k, rf, q, zc + pz - rf.dz)
+        if ok and inside:
+            gap = g
+    return gap
+
+
+@ti.func
+def polished_minimum(cm: ti.template(), w: ti.template(), rf: ti.template(), i: ti.i32, t: ti.f64, g_i: ti.f64, offset: ti.f64, zc: ti.f64, axle: ti.template()):
+    """The refined value of a discrete minimum g_i [m] at point i, whose parabola vertex is at i + t:
+    the gap of the interpolated wheel point there (:func:`fractional_gap`: the point reported as
+    the contact) less ``offset`` (g_i's reference: 0 for absolute gaps, dmin for gaps relative to
+    it) when that is below g_i, else g_i at t = 0. Returns (value, t).
+
+    The parabola's own vertex value is not used: across an index switch (i to i + 1, t = +-0.5)
+    it jumps by a third-difference term (micrometres on steep flanks, where the roll iteration
+    then found no root), and on a strongly asymmetric stencil it undershoots; the interpolated
+    point's gap is continuous there (both stencils give the same point) and is by construction
+    the overlap of the reported contact point."""
+    value = g_i
+    t_out = 0.0
+    g_t = fractional_gap(cm, w, rf, i, t, zc, axle) - offset
+    if g_t < g_i:
+        value = g_t
+        t_out = t
+    return value, t_out
+
+
+@ti.func
+def stencil_minimum(g_m2: ti.f64, g_m1: ti.f64, g_0: ti.f64):
+    """The parabola through three consecutive evaluated gaps (BIG: not evaluated) when the middle
+    one is a local minimum (g_m1 <= g_m2, g_m1 < g_0, the criterion of side_contacts): (value, t,
+    1), else (BIG, 0, 0). The denominator is then positive."""
+    value = BIG
+    t = 0.0
+    found = 0
+    if g_m2 < BIG and g_m1 < BIG and g_0 < BIG and g_m1 <= g_m2 and g_m1 < g_0:
+        den = g_m2 - 2.0 * g_m1 + g_0
+        value = g_m1 - 0.125 * (g_m2 - g_0) ** 2 / den
+        t = 0.5 * (g_m2 - g_0) / den
+        found = 1
+    return value, t, found
+
+
+@ti.func
+def other_minimum(cm: ti.template(), w: ti.template(), rf: ti.template(), dmin: ti.f64, best_i: ti.i32, t: ti.f64, r_i: ti.i32, r_t: ti.f64, r_g: ti.f64, r_q: ti.f64, zc: ti.f64, axle: ti.template()):
+    """dmin, index and t of a wheel after its lowest-parabola local minimum r_i (gap r_g, vertex
+    r_t, rail-table coordinate r_q) is polished too and taken where lower than dmin (a minimum at
+    best_i). On a steep flank the gap can change by 0.1 mm from one point to the next, and a local
+    minimum a few micrometres above the discrete one then dips below it between two points; the
+    roll iteration and the contacts see that dip (else a contact's gap could be below zero). The
+    last cells of the rail table are excluded as for the discrete minimum."""
+    p = w.p
+    k = w.k
+    s = (r_q - cm.grid[p, k, GRID_Q0]) * (1.0 / cm.grid[p, k, GRID_DQ])
+    d_out = dmin
+    i_out = best_i
+    t_out = t
+    if dmin < BIG and r_i >= 0 and r_i != best_i and s >= 1.0 and s <= cm.grid[p, k, GRID_N] - 2.0:
+        v, tv = polished_minimum(cm, w, rf, r_i, r_t, r_g, 0.0, zc, axle)
+        if v < dmin:
+            d_out = v
+            i_out = r_i
+            t_out = tv
+    return d_out, i_out, t_out
+
+
+@ti.func
 def side_minimum(cm: ti.template(), w: ti.template(), rf: ti.template()):
     """Refined minimum of the distance function of wheel ``w`` at height w.zc0: (dmin, index, t) (eq 7).
 
@@ -354,7 +457,9 @@ def side_minimum(cm: ti.template(), w: ti.template(), rf: ti.template()):
     highest point of the interpolated rail (GRID_ZMAX, cell maxima included; for a rolled rail the
     bound ``rf.top``) already exceeds the best gap so far cannot be the minimum, and a point with
     no rail below it has gap BIG; neither needs the rail lookup. The neighbours of the final
-    minimum are evaluated exactly afterwards for the parabola.
+    minimum are evaluated exactly afterwards for the parabola, whose vertex is polished
+    (:func:`polished_minimum`); the lowest-parabola local minimum among the evaluated points is
+    polished too and taken where lower (:func:`other_minimum`; docs/geometry.md "Refined minima").
     """
     p = w.p
     k = w.k
@@ -370,14 +475,26 @@ def side_minimum(cm: ti.template(), w: ti.template(), rf: ti.template()):
     best = BIG
     best_i = 0
     best_q = 0.0
+    # the lowest-parabola local minimum among the evaluated stencils (other_minimum)
+    g_m2 = BIG
+    g_m1 = BIG
+    q_m1 = 0.0
+    r_best = BIG
+    r_i = -1
+    r_t = 0.0
+    r_g = BIG
+    r_q = 0.0
     for i in range(n):
         px, py, pz, ok = tracing_point(cm.wheel[p, k, i, WHEEL_ETA], cm.wheel[p, k, i, WHEEL_R], cm.wheel[p, k, i, WHEEL_TAND], axle)
         q = sign * (y + py - rf.dy)
+        g_i = BIG
         if rf.rolled == 0:
             s = (q - q_lo) * inv_dq  # the same table coordinate as rail_cell computes
             if ok and s >= 0.0 and s <= s_hi and zc + pz - z_top < best:
                 zr, inside = rail_z(cm, p, k, q)
                 g = zc + pz - (zr + rf.dz)
+                if inside:
+                    g_i = g
                 if inside and g < best:
                     best = g
                     best_i = i
@@ -385,10 +502,19 @@ def side_minimum(cm: ti.template(), w: ti.template(), rf: ti.template()):
         else:
             if ok and zc + pz - z_top < best:
                 g, inside, qr = rolled_gap(cm, p, k, rf, q, zc + pz - rf.dz)
+                if inside:
+                    g_i = g
+                q = qr
                 if inside and g < best:
                     best = g
                     best_i = i
                     best_q = qr
+        r, r_ti, found = stencil_minimum(g_m2, g_m1, g_i)
+        if found == 1 and r < r_best:
+            r_best, r_i, r_t, r_g, r_q = r, i - 1, r_ti, g_m1, q_m1
+        g_m2 = g_m1
+        g_m1 = g_i
+        q_m1 = q
     if best < BIG:
         # A minimum at an end of the wheel profile or over the last cell of the rail table lies
         # where the profiles were cut off: the real contact is outside them, so there is none.
@@ -403,8 +529,8 @@ def side_minimum(cm: ti.template(), w: ti.template(), rf: ti.template()):
         g_right = point_gap(cm, w, rf, best_i + 1, zc, axle)
         den = g_left - 2.0 * best + g_right
         if g_left < BIG and g_right < BIG and den > 0.0:
-            t = 0.5 * (g_left - g_right) / den
-            dmin = best - 0.125 * (g_left - g_right) ** 2 / den
+            dmin, t = polished_minimum(cm, w, rf, best_i, 0.5 * (g_left - g_right) / den, best, 0.0, zc, axle)
+    dmin, best_i, t = other_minimum(cm, w, rf, dmin, best_i, t, r_i, r_t, r_g, r_q, zc, axle)
     return dmin, best_i, t
 
 
@@ -491,17 +617,35 @@ def side_minimum_range(cm: ti.template(), w: ti.template(), lo: ti.i32, hi: ti.i
     i_end = hi
     if restrict == 1 and lo == 0 and hi == n - 1:
         i_start, i_end = table_range(cm, w, axle)
+    # the lowest-parabola local minimum among the evaluated stencils (as in side_minimum)
+    g_m2 = BIG
+    g_m1 = BIG
+    q_m1 = 0.0
+    r_best = BIG
+    r_i = -1
+    r_t = 0.0
+    r_g = BIG
+    r_q = 0.0
     for i in range(i_start, i_end + 1):
         px, py, pz, ok = tracing_point(cm.wheel[p, k, i, WHEEL_ETA], cm.wheel[p, k, i, WHEEL_R], cm.wheel[p, k, i, WHEEL_TAND], axle)
         q = sign * (y + py - 0.0)
         s = (q - q_lo) * inv_dq
+        g_i = BIG
         if ok and s >= 0.0 and s <= s_hi and zc + pz - z_top < best:
             zr, inside = rail_z(cm, p, k, q)
             g = zc + pz - (zr + 0.0)
+            if inside:
+                g_i = g
             if inside and g < best:
                 best = g
                 best_i = i
                 best_q = q
+        r, r_ti, found = stencil_minimum(g_m2, g_m1, g_i)
+        if found == 1 and r < r_best:
+            r_best, r_i, r_t, r_g, r_q = r, i - 1, r_ti, g_m1, q_m1
+        g_m2 = g_m1
+        g_m1 = g_i
+        q_m1 = q
     edge = 0
     if lo > 0 or hi < n - 1:
         if best >= BIG:
@@ -517,14 +661,14 @@ def side_minimum_range(cm: ti.template(), w: ti.template(), lo: ti.i32, hi: ti.i
             best_i = 0
     dmin = best
     t = 0.0
+    rf = rail_frame(cm, p, k, 0.0, 0.0, 0.0)
     if best < BIG and best_i > 0 and best_i < n - 1:
-        rf = rail_frame(cm, p, k, 0.0, 0.0, 0.0)
         g_left = point_gap(cm, w, rf, best_i - 1, zc, axle)
         g_right = point_gap(cm, w, rf, best_i + 1, zc, axle)
         den = g_left - 2.0 * best + g_right
         if g_left < BIG and g_right < BIG and den > 0.0:
-            t = 0.5 * (g_left - g_right) / den
-            dmin = best - 0.125 * (g_left - g_right) ** 2 / den
+            dmin, t = polished_minimum(cm, w, rf, best_i, 0.5 * (g_left - g_right) / den, best, 0.0, zc, axle)
+    dmin, best_i, t = other_minimum(cm, w, rf, dmin, best_i, t, r_i, r_t, r_g, r_q, zc, axle)
     return dmin, best_i, t, edge
 
 
@@ -545,7 +689,7 @@ def write_contact(cm: ti.template(), contact_out: ti.template(), w: ti.template(
     j = ti.min(ti.max(j, 0), n - 1)
     wt = ti.abs(t)
     eta = (1 - wt) * cm.wheel[p, k, i, WHEEL_ETA] + wt * cm.wheel[p, k, j, WHEEL_ETA]
-    radius = (1 - wt) * cm.wheel[p, k, i, WHEEL_R] + wt * cm.wheel[p, k, j, WHEEL_R]
+    radius = hermite_radius(cm, p, k, i, j, wt)  # the point fractional_gap evaluates
     tand = (1 - wt) * cm.wheel[p, k, i, WHEEL_TAND] + wt * cm.wheel[p, k, j, WHEEL_TAND]
     px, py, pz, ok = tracing_point(eta, radius, tand, axle_direction(w.roll, w.yaw))
     sign = side_sign(k)
@@ -667,8 +811,8 @@ def side_contacts(cm: ti.template(), contact_out: ti.template(), w: ti.template(
             if left_ok and right_ok and g_prev < BIG:
                 den = g_prev2 - 2.0 * g_prev + g_cur
                 if i > 0 and i < n - 1 and g_prev2 < BIG and g_cur < BIG and den > 0.0:
-                    t = 0.5 * (g_prev2 - g_cur) / den
-                    gref = g_prev - 0.125 * (g_prev2 - g_cur) ** 2 / den
+                    # polished like side_minimum's minimum (the gaps here are relative to dmin)
+                    gref, t = polished_minimum(cm, w, rf, i, 0.5 * (g_prev2 - g_cur) / den, g_prev, dmin, w.zc0, axle)
                 if gref <= approach:
                     is_candidate = 1
             if is_candidate == 1:
@@ -729,9 +873,9 @@ def candidate_span(cm: ti.template(), w: ti.template(), dmin: ti.f64, approach: 
     interpolated rail) and U_i = |pz_{i+1} - pz_i| + S |q_{i+1} - q_i| >= |g_{i+1} - g_i| (S =
     slope_near of q_i's cell: the steepest rail slope within WINDOW_LATERAL_REACH of it; U_i = BIG
     beyond that reach; 0 next to a point with no rail below, where no parabola is made). A local
-    minimum's refined gap is G_i - (d1 - d2)^2 / (8 (d1 + d2)) with d1 = G_{i-1} - G_i in
-    [0, U_{i-1}], d2 = G_{i+1} - G_i in (0, U_i], so >= L_i - (U_{i-1} + U_i) / 8: a point with
-    L_i - (U_{i-1} + U_i) / 8 > ``thresh`` (>= approach) is no candidate. The rail is looked up for
+    minimum's refined gap is the polished one (:func:`polished_minimum`): the gap of the point
+    interpolated at most half a step from point i, >= G_i - max(U_{i-1}, U_i) / 2, so a point with
+    L_i - (U_{i-1} + U_i) / 2 > ``thresh`` (>= approach) is no candidate. The rail is looked up for
     every other point and for both neighbours of each; a point not looked up enters the pass only
     as "gap > approach" (it is > L_i > thresh), which is all the test needs of it.
 
@@ -753,6 +897,7 @@ def candidate_span(cm: ti.template(), w: ti.template(), dmin: ti.f64, approach: 
     z_top = cm.grid[p, k, GRID_ZMAX]
     j_max = cm.grid[p, k, GRID_N] - 1.0
     r_first, r_last = table_range(cm, w, axle)
+    rf = rail_frame(cm, p, k, 0.0, 0.0, 0.0)
     first = -1
     last = -1
     lo = 0
@@ -801,7 +946,9 @@ def candidate_span(cm: ti.template(), w: ti.template(), dmin: ti.f64, approach: 
                 u_new = ti.abs(pz_s - pza) + cm.slope_near[p, k, j] * dq_s
         p_new = 0
         if use_a == 1:
-            if not (la - 0.125 * (u_a + u_new) > thresh):
+            # 0.5, not the parabola's 1 / 8: a polished refined gap (polished_minimum) is the gap
+            # of a point up to half a step away, at least L_i - max(U_{i-1}, U_i) / 2
+            if not (la - 0.5 * (u_a + u_new) > thresh):
                 p_new = 1
         pt = s - 2  # the point whose gap enters now
         if pt >= r_first:
@@ -825,7 +972,7 @@ def candidate_span(cm: ti.template(), w: ti.template(), dmin: ti.f64, approach: 
                     gref = g_prev
                     den = g_prev2 - 2.0 * g_prev + g_cur
                     if i > 0 and i < n - 1 and g_prev2 < BIG and g_cur < BIG and den > 0.0:
-                        gref = g_prev - 0.125 * (g_prev2 - g_cur) ** 2 / den
+                        gref, t_c = polished_minimum(cm, w, rf, i, 0.5 * (g_prev2 - g_cur) / den, g_prev, dmin, zc, axle)
                     if gref <= approach:
                         is_candidate = 1
                 if is_candidate == 1:
@@ -1208,6 +1355,14 @@ def side_minimum_window(cm: ti.template(), w: ti.template(), rf: ti.template(), 
     # outside the window must stay out of contact too, and the overlap regions must close inside.
     prefix = ti.Vector([BIG, BIG])
     suffix = ti.Vector([BIG, BIG])
+    g_m2 = BIG
+    g_m1 = BIG
+    q_m1 = 0.0
+    r_best = BIG
+    r_i = -1
+    r_t = 0.0
+    r_g = BIG
+    r_q = 0.0
     for i in range(lo, hi + 1):
         px, py, pz, ok = tracing_point(cm.wheel[p, k, i, WHEEL_ETA], cm.wheel[p, k, i, WHEEL_R], cm.wheel[p, k, i, WHEEL_TAND], axle)
         q = sign * (y + py - rf.dy)
@@ -1227,6 +1382,12 @@ def side_minimum_window(cm: ti.template(), w: ti.template(), rf: ti.template(), 
             best = g
             best_i = i
             best_q = qt
+        r, r_ti, found = stencil_minimum(g_m2, g_m1, g)
+        if found == 1 and r < r_best:
+            r_best, r_i, r_t, r_g, r_q = r, i - 1, r_ti, g_m1, q_m1
+        g_m2 = g_m1
+        g_m1 = g
+        q_m1 = qt
         in_skin = g < skin
         if full:
             # A point with no rail below it: half its distance d to the table (it cannot reach the
@@ -1275,8 +1436,8 @@ def side_minimum_window(cm: ti.template(), w: ti.template(), rf: ti.template(), 
         g_right = gaps[b, k, best_i + 1]
         den = g_left - 2.0 * best + g_right
         if g_left < BIG and g_right < BIG and den > 0.0:
-            t = 0.5 * (g_left - g_right) / den
-            dmin = best - 0.125 * (g_left - g_right) ** 2 / den
+            dmin, t = polished_minimum(cm, w, rf, best_i, 0.5 * (g_left - g_right) / den, best, 0.0, zc, axle)
+    dmin, best_i, t = other_minimum(cm, w, rf, dmin, best_i, t, r_i, r_t, r_g, r_q, zc, axle)
     return dmin, best_i, t, first, last, ti.min(prefix, suffix)
 
 
@@ -1377,7 +1538,7 @@ def overlap_curvature(cm: ti.template(), contact_out: ti.template(), w: ti.templ
                 c2 = b_point / cos3
                 w_left = overlap_crossing(cm, p, k, gaps, b, i_c, -1, left, eta_c)
                 w_right = overlap_crossing(cm, p, k, gaps, b, i_c, 1, right, eta_c)
-                if b_point > 0.0:
+                if b_point > 0.0 and c2 > 0.0:  # cos(angle) < 0 (a rolled rail past vertical): no parabola
                     exact = ti.sqrt(overlap / c2)
                     if w_left > 0.0:
                         sampled = parabola_crossing(cm, p, k, i_c, -1, eta_c, overlap, c2)
@@ -1588,6 +1749,13 @@ def kernel_static_contact(
                                     scan = 0
                             if scan == 1:
                                 count, overflow = side_contacts(cm, contact_out, w, rf, dmin, approach, search.eps_s, None, lo, hi)
+                                if half > 0:
+                                    # A local minimum whose polished value is below dmin (a contact
+                                    # gap < 0): the exhaustive side_minimum may take that basin
+                                    # (other_minimum), which a window did not see.
+                                    for c in range(MAX_CONTACTS):
+                                        if c < count and contact_out[b, k, c, C_GAP] < -PRUNE_MARGIN:
+                                            missed = 1
                         store_side_outputs(contact_out, side_out, w, count, overflow)
                 if missed == 1:
                     half = 0

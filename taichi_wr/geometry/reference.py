@@ -221,26 +221,128 @@ class _Side:
         self.sign = SIDE_SIGNS[k]
 
 
-def side_minimum(side, dz, y, roll, yaw, rail_dy=0.0, rail_q=None):
-    """The kernel's side_minimum from a distance function dz (B, n): (dmin, index, t).
+def hermite_radius(wheel, i, j, s):
+    """The kernel's hermite_radius: R at the fraction s from wheel point i to j, cubic Hermite
+    from the radii and slopes dR/d eta (eta linear in s)."""
+    d = wheel[j, WHEEL_ETA] - wheel[i, WHEEL_ETA]
+    s2 = s * s
+    s3 = s2 * s
+    return ((2.0 * s3 - 3.0 * s2 + 1.0) * wheel[i, WHEEL_R] + (s3 - 2.0 * s2 + s) * d * wheel[i, WHEEL_TAND]
+            + (3.0 * s2 - 2.0 * s3) * wheel[j, WHEEL_R] + (s3 - s2) * d * wheel[j, WHEEL_TAND])
+
+
+def fractional_gap(side, i, t, y, zc, roll, yaw, rail_dy=0.0, rail_dz=0.0, rail=None):
+    """Gap [m] of the wheel point interpolated at index i + t (the point write_contact reports),
+    at centre height zc: the kernel's ``fractional_gap``. i, t, y, zc, roll, yaw broadcast (B,);
+    ``rail`` a :class:`RolledRail` (one pose) or None. BIG where the point has no rail below."""
+    i = np.asarray(i, dtype=np.int64)
+    t = np.asarray(t, dtype=np.float64)
+    n = side.wheel.shape[0]
+    j = np.clip(np.where(t < 0.0, i - 1, i + 1), 0, n - 1)
+    wt = np.abs(t)
+    wi, wj = side.wheel[i], side.wheel[j]
+    eta, tand = ((1 - wt) * wi[..., c] + wt * wj[..., c] for c in (WHEEL_ETA, WHEEL_TAND))
+    radius = hermite_radius(side.wheel, i, j, wt)
+    _, py, pz, ok = tracing_line(eta, radius, tand, roll, yaw)
+    y = np.asarray(y, dtype=np.float64)
+    zc = np.asarray(zc, dtype=np.float64)
+    if rail is None:
+        zr, _, _, inside = rail_lookup(side.table, side.grid, side.sign * (y + py - rail_dy))
+        g = zc + pz - (zr + rail_dz)
+    else:
+        g, inside, _ = rail.gap(side, side.sign * (y + py - rail.dy), zc + pz - rail.dz)
+    return np.where(ok & inside, g, BIG)
+
+
+def polished_minimum(d0, t, g_t):
+    """The kernel's refinement of a discrete minimum d0 at offset t (parabola vertex): the gap g_t
+    of the interpolated point there when it is lower than d0 (then the reported point's own gap),
+    else d0 at t = 0. Returns (value, t)."""
+    use = g_t < d0
+    return np.where(use, g_t, d0), np.where(use, t, 0.0)
+
+
+def pruned_points(side, dz, zc, roll, yaw):
+    """(B, n) True where the kernel's side_minimum skips the rail lookup of a point (unrolled,
+    undisplaced rail): the point's height above the rail's highest point, zc + pz - GRID_ZMAX, is not
+    below the least gap of the points before it (such a point cannot be the minimum: its gap is
+    at least that height)."""
+    _, _, pz, _ = tracing_line(side.wheel[:, WHEEL_ETA], side.wheel[:, WHEEL_R], side.wheel[:, WHEEL_TAND],
+                               np.asarray(roll, dtype=np.float64)[:, None], np.asarray(yaw, dtype=np.float64)[:, None])
+    bound = np.asarray(zc, dtype=np.float64)[:, None] + pz - side.grid[GRID_ZMAX]
+    before = np.minimum.accumulate(np.concatenate([np.full((dz.shape[0], 1), BIG), dz[:, :-1]], axis=1), axis=1)
+    return ~(bound < before)
+
+
+def stencil_minimum(dz, evaluated):
+    """The local minimum (g_i <= g_{i-1}, g_i < g_{i+1}) with the lowest parabola value among the
+    points whose stencil (i - 1, i, i + 1) was evaluated: (index (B,), t (B,), value (B,)); index -1
+    where there is none. The kernel finds it in its scan (first of equal values)."""
+    nb, n = dz.shape
+    out_i = np.full(nb, -1, dtype=np.int64)
+    out_t = np.zeros(nb)
+    out_v = np.full(nb, BIG)
+    if n < 3:
+        return out_i, out_t, out_v
+    ev = evaluated & (dz < BIG)
+    gm, g0, gp = dz[:, :-2], dz[:, 1:-1], dz[:, 2:]
+    local = ev[:, :-2] & ev[:, 1:-1] & ev[:, 2:] & (g0 <= gm) & (g0 < gp)
+    den = np.where(local, gm - 2.0 * g0 + gp, 1.0)
+    r = np.where(local, g0 - 0.125 * (gm - gp) ** 2 / den, BIG)
+    j = np.argmin(r, axis=1)
+    rows = np.arange(nb)
+    found = r[rows, j] < BIG
+    out_i = np.where(found, j + 1, -1)
+    out_t = np.where(found, 0.5 * (gm[rows, j] - gp[rows, j]) / den[rows, j], 0.0)
+    out_v = np.where(found, r[rows, j], BIG)
+    return out_i, out_t, out_v
+
+
+def side_minimum(side, dz, y, roll, yaw, rail_dy=0.0, rail_q=None, *, zc, rail_dz=0.0, rail=None, pruned=None):
+    """The kernel's side_minimum from a distance function dz (B, n) at centre height zc: (dmin, index, t).
 
     A minimum at an end of the wheel profile or over the last cell of the rail table lies where the
     profiles were cut off, so it counts as no contact (dmin = BIG). ``rail_q`` (B, n): the points'
     coordinates in the rail table (given for a rolled rail; otherwise computed from the pose).
+    The parabola's vertex t is polished (:func:`polished_minimum`): dmin is the gap of the
+    interpolated wheel point at i + t, or the discrete minimum at t = 0 when that is lower. The
+    local minimum with the lowest parabola value (:func:`stencil_minimum`, over the points not
+    ``pruned``) is polished too, and taken when lower: on a steep flank a minimum a few
+    micrometres above the discrete one can dip below it between two points.
     """
+    nb = dz.shape[0]
+    rows = np.arange(nb)
     dmin, i, t = refined_minimum(dz)
     q0, dq, nv = side.grid[GRID_Q0], side.grid[GRID_DQ], side.grid[GRID_N]
-    if rail_q is None:
-        w = side.wheel[i]
-        _, py, _, _ = tracing_line(w[:, WHEEL_ETA], w[:, WHEEL_R], w[:, WHEEL_TAND], roll, yaw)
-        s = (side.sign * (np.asarray(y, dtype=np.float64) + py - rail_dy) - q0) * (1.0 / dq)
-    else:
-        s = (rail_q[np.arange(len(i)), i] - q0) * (1.0 / dq)
+
+    def table_s(idx):
+        if rail_q is None:
+            w = side.wheel[idx]
+            _, py, _, _ = tracing_line(w[:, WHEEL_ETA], w[:, WHEEL_R], w[:, WHEEL_TAND], roll, yaw)
+            return (side.sign * (np.asarray(y, dtype=np.float64) + py - rail_dy) - q0) * (1.0 / dq)
+        return (rail_q[rows, idx] - q0) * (1.0 / dq)
+
+    s = table_s(i)
     edge = (dmin < BIG) & ((i == 0) | (i == dz.shape[1] - 1) | (s < 1.0) | (s > nv - 1.0 - 1.0))
+    d0 = dz[rows, i]
+    refined = ~edge & (dmin < d0)  # the parabola applied (den > 0): polish its vertex
+    g_t = fractional_gap(side, i, t, y, zc, roll, yaw, rail_dy, rail_dz, rail)
+    dmin_p, t_p = polished_minimum(d0, t, g_t)
+    dmin = np.where(refined, dmin_p, dmin)
+    t = np.where(refined, t_p, t)
     dmin = np.where(edge, BIG, dmin)
     i = np.where(edge, 0, i)
     t = np.where(edge, 0.0, t)
-    return dmin, i, t
+    # The lowest-parabola local minimum, where it is another point than the discrete minimum.
+    evaluated = np.ones(dz.shape, dtype=bool) if pruned is None else ~pruned
+    r_i, r_t, _ = stencil_minimum(dz, evaluated)
+    r_idx = np.maximum(r_i, 0)
+    s_r = table_s(r_idx)
+    other = (dmin < BIG) & (r_i >= 0) & (r_i != i) & (s_r >= 1.0) & (s_r <= nv - 1.0 - 1.0)
+    v, tr = polished_minimum(dz[rows, r_idx], r_t, fractional_gap(side, r_idx, r_t, y, zc, roll, yaw, rail_dy,
+                                                                 rail_dz, rail))
+    take = other & (v < dmin)
+    return np.where(take, v, dmin), np.where(take, r_idx, i), np.where(take, tr, t)
 
 
 def _dmins(sides, y, zc, roll, yaw):
@@ -248,7 +350,7 @@ def _dmins(sides, y, zc, roll, yaw):
     out = []
     for side in sides:
         dz, _ = distance_function(side.wheel, side.table, side.grid, side.sign, y, zc, roll, yaw)
-        dmin, i, _ = side_minimum(side, dz, y, roll, yaw)
+        dmin, i, _ = side_minimum(side, dz, y, roll, yaw, zc=zc, pruned=pruned_points(side, dz, zc, roll, yaw))
         w = side.wheel[i]
         _, py, pz, _ = tracing_line(w[:, WHEEL_ETA], w[:, WHEEL_R], w[:, WHEEL_TAND], roll, yaw)
         _, dzdq, _, _ = rail_lookup(side.table, side.grid, side.sign * (np.asarray(y, dtype=np.float64) + py))
@@ -411,6 +513,7 @@ def contact_properties(side, i, t, y, zc_final, roll, yaw, rail_dy=0.0, rail_dz=
     j = min(max(i + (1 if t >= 0 else -1), 0), n - 1)
     w = abs(t)
     wp = (1 - w) * side.wheel[i] + w * side.wheel[j]
+    wp[WHEEL_R] = hermite_radius(side.wheel, i, j, w)  # the point fractional_gap evaluates
     px, py, pz, _ = tracing_line(wp[WHEEL_ETA], wp[WHEEL_R], wp[WHEEL_TAND], roll, yaw)
     yt = y + py
     extra_angle = 0.0
@@ -438,18 +541,22 @@ def contact_properties(side, i, t, y, zc_final, roll, yaw, rail_dy=0.0, rail_dz=
 
 
 def _local_min_refine(g, i):
-    """Parabolic refinement (t, refined gap) of a local minimum at index i of the gap array g."""
+    """Parabolic refinement (t, refined gap, applied) of a local minimum at index i of the gap array g."""
     n = len(g)
     if 0 < i < n - 1 and g[i - 1] < BIG and g[i + 1] < BIG:
         d1, d0, d2 = g[i - 1], g[i], g[i + 1]
         den = d1 - 2 * d0 + d2
         if den > 0:
-            return 0.5 * (d1 - d2) / den, d0 - 0.125 * (d1 - d2) ** 2 / den
-    return 0.0, g[i]
+            return 0.5 * (d1 - d2) / den, d0 - 0.125 * (d1 - d2) ** 2 / den, True
+    return 0.0, g[i], False
 
 
-def detect_contacts(side, gap, y, zc_final, roll, yaw, options, rail_dy=0.0, rail_dz=0.0, rail=None):
-    """Multi-point criteria (eq 11-19) on one side's gap array (n,). Returns (rows, overflow)."""
+def detect_contacts(side, gap, y, zc_final, roll, yaw, options, rail_dy=0.0, rail_dz=0.0, rail=None, *, zc_gap, dmin):
+    """Multi-point criteria (eq 11-19) on one side's gap array (n,). Returns (rows, overflow).
+
+    ``gap`` is relative to ``dmin``, measured at centre height ``zc_gap`` (where each candidate's
+    interpolated point is evaluated again: :func:`polished_minimum`); positions at ``zc_final``.
+    """
     n = len(gap)
     left_ok = np.ones(n, dtype=bool)
     left_ok[1:] = gap[1:] <= gap[:-1]
@@ -461,7 +568,10 @@ def detect_contacts(side, gap, y, zc_final, roll, yaw, options, rail_dy=0.0, rai
     current = None
     last = -1
     for i in minima:
-        t, gref = _local_min_refine(gap, i)
+        t, gref, applied = _local_min_refine(gap, i)
+        if applied:
+            g_t = fractional_gap(side, i, t, y, zc_gap, roll, yaw, rail_dy, rail_dz, rail) - dmin
+            gref, t = (float(v) for v in polished_minimum(gap[i], t, g_t))
         if gref > options.approach:
             continue
         slope = (1 - abs(t)) * side.wheel[i, WHEEL_SLOPE] + abs(t) * side.wheel[
@@ -555,7 +665,8 @@ def solve_static_numpy(model, y, yaw, options, *, return_distance=False, chunk_p
                 if return_distance:
                     dist[idx, k] = gap
                     dist_y[idx, k] = yt
-                _, imin, tmin = side_minimum(side, dz, y[idx], sol["roll"], yaw[idx])
+                _, imin, tmin = side_minimum(side, dz, y[idx], sol["roll"], yaw[idx], zc=sol["zc0"],
+                                             pruned=pruned_points(side, dz, sol["zc0"], sol["roll"], yaw[idx]))
                 for m, b in enumerate(idx):
                     if sol["status"][m] == STATUS_NO_CONTACT:
                         side_out[b, k, S_C1] = -1
@@ -566,7 +677,8 @@ def solve_static_numpy(model, y, yaw, options, *, return_distance=False, chunk_p
                         overflow = False
                     else:
                         rows, overflow = detect_contacts(
-                            side, gap[m], y[b], sol["zc"][m], sol["roll"][m], yaw[b], options
+                            side, gap[m], y[b], sol["zc"][m], sol["roll"][m], yaw[b], options,
+                            zc_gap=sol["zc0"][m], dmin=dmin[m],
                         )
                     _store_wheel(side_out, contact, b, k, rows, overflow)
     out = {"pose": pose, "side": side_out, "contact": contact}
@@ -595,11 +707,13 @@ def contact_at_pose_numpy(model, pose, rail_state, options):
             rail = None
             if rroll == 0.0:
                 dz, _ = distance_function(side.wheel, side.table, side.grid, side.sign, [y], [zc], [roll], [yaw], rdy, rdz)
-                dmin, imin, tmin = side_minimum(side, dz, [y], np.array([roll]), np.array([yaw]), rdy)
+                dmin, imin, tmin = side_minimum(side, dz, [y], np.array([roll]), np.array([yaw]), rdy, zc=[zc],
+                                                rail_dz=rdz)
             else:
                 rail = RolledRail(side, rdy, rdz, rroll)
                 dz, _, qr = distance_function_rolled(side, y, zc, roll, yaw, rail)
-                dmin, imin, tmin = side_minimum(side, dz, [y], np.array([roll]), np.array([yaw]), rdy, rail_q=qr)
+                dmin, imin, tmin = side_minimum(side, dz, [y], np.array([roll]), np.array([yaw]), rdy, rail_q=qr,
+                                                zc=[zc], rail=rail)
             dmin, imin, tmin = dmin[0], imin[0], tmin[0]
             rows, overflow = [], False
             if dmin < 0.0:
@@ -609,7 +723,8 @@ def contact_at_pose_numpy(model, pose, rail_state, options):
                 else:
                     gap = np.where(dz[0] < BIG, dz[0] - dmin, BIG)
                     at_pose = _ApproachOptions(approach=-dmin, eps_s=options.eps_s)
-                    rows, overflow = detect_contacts(side, gap, y, zc, roll, yaw, at_pose, rdy, rdz, rail)
+                    rows, overflow = detect_contacts(side, gap, y, zc, roll, yaw, at_pose, rdy, rdz, rail, zc_gap=zc,
+                                                     dmin=dmin)
             side_out[b, k, S_DMIN] = dmin
             _store_wheel(side_out, contact, b, k, rows, overflow)
             for c, row in enumerate(rows):
@@ -664,7 +779,7 @@ def overlap_curvature(eta, gaps, contact, count):
             cos3 = cos_d * cos_d * cos_d
             c2 = b_point / cos3
             widths = [_crossing(eta, gaps, i_c, -1, left, eta_c), _crossing(eta, gaps, i_c, 1, right, eta_c)]
-            if b_point > 0.0:
+            if b_point > 0.0 and c2 > 0.0:  # cos(angle) < 0 (a rolled rail past vertical): no parabola
                 exact = np.sqrt(overlap / c2)
                 parabola = -overlap + c2 * (eta - eta_c) ** 2
                 for side, (step, end) in enumerate(((-1, 0), (1, n - 1))):
