@@ -111,16 +111,11 @@ def _error_text(exc: BaseException) -> str:
 
 def _prepare_dynamics(scene):
     """Everything one world needs, checked (ConfigError for a value out of range)."""
-    from taichi_wr.dynamics import contact_parameters, vehicle_from_scene  # noqa: PLC0415
+    from taichi_wr.dynamics import check_simulation, contact_parameters, vehicle_from_scene  # noqa: PLC0415
     from taichi_wr.track.route import Route  # noqa: PLC0415
 
+    check_simulation(scene)  # the run command's [simulation] range checks, the same messages
     sim = scene.simulation
-    if not (0.0 < sim.speed_kmh <= 500.0):
-        raise ConfigError(f"[simulation] speed_kmh = {sim.speed_kmh!r}: expected a speed in (0, 500] km/h")
-    if not (0.0 < sim.distance_m <= 1e5):
-        raise ConfigError(f"[simulation] distance_m = {sim.distance_m!r}: expected (0, 1e5] m")
-    if not (0.0 < sim.derail_lift_mm < 50.0):
-        raise ConfigError(f"[simulation] derail_lift_mm = {sim.derail_lift_mm!r}: expected (0, 50) mm")
     model, _layout = _model(scene)
     return {"model": model, "vehicle": vehicle_from_scene(scene), "route": Route(scene.route),
             "contact": contact_parameters(scene), "speed": sim.speed_kmh / 3.6, "single": bool(sim.single_point)}
