@@ -149,3 +149,21 @@ def on_arc(sim, q: np.ndarray) -> np.ndarray:
         q[:, base + D.DY] += e * math.cos(phi)
         q[:, base + D.DZ] -= e * math.sin(phi)
     return q
+
+
+def on_launch(monkeypatch, launch_no: int, action):
+    """Call ``action(simulation)`` before the ``launch_no``-th stepping launch (launches of 0 steps
+    do not count)."""
+    from taichi_wr.sim.simulate import Simulation  # noqa: PLC0415
+
+    original = Simulation.launch
+    calls = {"n": 0}
+
+    def launch(self, n_steps):
+        if n_steps > 0:
+            calls["n"] += 1
+            if calls["n"] == launch_no:
+                action(self)
+        return original(self, n_steps)
+
+    monkeypatch.setattr(Simulation, "launch", launch)

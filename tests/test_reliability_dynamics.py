@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import sim_cases as sc
 from taichi_wr.cli import main
 from taichi_wr.sim import layout as L
 from taichi_wr.types import Status
@@ -43,22 +44,14 @@ def _run(capsys, out: Path, *extra):
 
 def _inject_nan_before_launch(monkeypatch, launch_no: int, dof: int, *, velocity: bool):
     """Make the ``launch_no``-th stepping launch start from a state with a NaN in q or qd[dof] of world 0."""
-    from taichi_wr.sim.simulate import Simulation  # noqa: PLC0415
 
-    original = Simulation.launch
-    calls = {"n": 0}
+    def put_nan(sim):
+        arr = sim.qd if velocity else sim.q
+        values = arr.to_numpy()
+        values[0, dof] = math.nan
+        arr.from_numpy(values)
 
-    def launch(self, n_steps):
-        if n_steps > 0:
-            calls["n"] += 1
-            if calls["n"] == launch_no:
-                arr = self.qd if velocity else self.q
-                values = arr.to_numpy()
-                values[0, dof] = math.nan
-                arr.from_numpy(values)
-        return original(self, n_steps)
-
-    monkeypatch.setattr(Simulation, "launch", launch)
+    sc.on_launch(monkeypatch, launch_no, put_nan)
 
 
 def test_nan_mid_run_stops_names_it_and_saves_everything(tmp_path, capsys, monkeypatch):

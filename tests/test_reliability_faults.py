@@ -68,23 +68,6 @@ def _snapshot(folder: Path) -> dict:
     return {p.relative_to(folder): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
 
 
-def _on_launch(monkeypatch, launch_no: int, action):
-    """Call ``action(simulation)`` before the ``launch_no``-th stepping launch."""
-    from taichi_wr.sim.simulate import Simulation  # noqa: PLC0415
-
-    original = Simulation.launch
-    calls = {"n": 0}
-
-    def launch(self, n_steps):
-        if n_steps > 0:
-            calls["n"] += 1
-            if calls["n"] == launch_no:
-                action(self)
-        return original(self, n_steps)
-
-    monkeypatch.setattr(Simulation, "launch", launch)
-
-
 def _full_disk_at(monkeypatch, k: int):
     """The k-th file written (1-based) finds the disk full: cut to half its size, then ENOSPC."""
     calls = {"n": 0}
@@ -115,7 +98,7 @@ def test_guarded_stop_finalises_run_rrd_with_the_stop_and_the_rows_before_it(tmp
         qd[0, D.wheelset_dof(1, D.WY)] = math.nan
         sim.qd.from_numpy(qd)
 
-    _on_launch(monkeypatch, 3, nan)
+    sc.on_launch(monkeypatch, 3, nan)
     code, _out, err = _run(capsys, tmp_path, "--decimation", "10")
     assert code == 3, err
     summary = json.loads((tmp_path / "summary.json").read_text())
@@ -230,7 +213,7 @@ def test_ctrl_c_stops_after_the_launch_and_saves_the_run_up_to_there(tmp_path, c
     """SIGINT arrives during the third launch (100 steps each): the run ends after it, every output
     is written and valid up to t = 0.03 s, and the message says where it stopped (exit 130)."""
     handler = signal.getsignal(signal.SIGINT)
-    _on_launch(monkeypatch, 3, lambda sim: os.kill(os.getpid(), signal.SIGINT))
+    sc.on_launch(monkeypatch, 3, lambda sim: os.kill(os.getpid(), signal.SIGINT))
     code, _o, err = _run(capsys, tmp_path)
     assert code == 130, err
     assert "internal error" not in err and not _errors(err)
