@@ -535,12 +535,13 @@ def side_minimum(cm: ti.template(), w: ti.template(), rf: ti.template()):
 
 
 @ti.func
-def table_coordinate(cm: ti.template(), w: ti.template(), axle: ti.template(), i: ti.i32) -> ti.f64:
-    """Table coordinate s = (q - q0) / dq of wheel point i's tracing point (as rail_cell computes it)."""
+def table_coordinate(cm: ti.template(), w: ti.template(), axle: ti.template(), i: ti.i32, dy: ti.f64) -> ti.f64:
+    """Table coordinate s = (q - q0) / dq of wheel point i's tracing point over a rail displaced
+    laterally by dy [m] (as rail_cell computes it from side_minimum_window's q)."""
     p = w.p
     k = w.k
     px, py, pz, ok = tracing_point(cm.wheel[p, k, i, WHEEL_ETA], cm.wheel[p, k, i, WHEEL_R], cm.wheel[p, k, i, WHEEL_TAND], axle)
-    q = side_sign(k) * (w.y + py - 0.0)
+    q = side_sign(k) * (w.y + py - dy)
     return (q - cm.grid[p, k, GRID_Q0]) * (1.0 / cm.grid[p, k, GRID_DQ])
 
 
@@ -550,6 +551,14 @@ def table_range(cm: ti.template(), w: ti.template(), axle: ti.template()):
     unrolled rail); every point outside has gap BIG. By bisection where the tracing points'
     lateral order is known (types.trace_monotonicity: |roll| <= MONOTONE_ROLL_LIMIT, |yaw| <=
     BOUND_MONO_YAW), else (0, n - 1). first > last when no point lies over the table."""
+    return table_range_displaced(cm, w, axle, 0.0, 0.0)
+
+
+@ti.func
+def table_range_displaced(cm: ti.template(), w: ti.template(), axle: ti.template(), dy: ti.f64, widen: ti.f64):
+    """:func:`table_range` over a rail displaced laterally by dy [m], with the table widened by
+    ``widen`` [in table steps] at both ends (a rolled rail: the points whose tracing point lies
+    within that distance of the table); (0, n - 1) outside the monotonicity limits."""
     p = w.p
     k = w.k
     n = cm.wheel.shape[2]
@@ -560,17 +569,17 @@ def table_range(cm: ti.template(), w: ti.template(), axle: ti.template()):
             and ti.abs(w.yaw) <= cm.bounds[p, k, BOUND_MONO_YAW]):
         s_hi = cm.grid[p, k, GRID_N] - 1.0
         # h = direction * s grows with i; the points over the table are a <= h <= b.
-        a = 0.0
-        b = s_hi
+        a = -widen
+        b = s_hi + widen
         if direction < 0.0:
-            a = -s_hi
-            b = 0.0
+            a = -s_hi - widen
+            b = widen
         # first i with h(i) >= a, and first i with h(i) > b (minus one).
         lo = 0
         hi = n
         while lo < hi:
             mid = (lo + hi) // 2
-            if direction * table_coordinate(cm, w, axle, mid) >= a:
+            if direction * table_coordinate(cm, w, axle, mid, dy) >= a:
                 hi = mid
             else:
                 lo = mid + 1
@@ -579,7 +588,7 @@ def table_range(cm: ti.template(), w: ti.template(), axle: ti.template()):
         hi = n
         while lo < hi:
             mid = (lo + hi) // 2
-            if direction * table_coordinate(cm, w, axle, mid) > b:
+            if direction * table_coordinate(cm, w, axle, mid, dy) > b:
                 hi = mid
             else:
                 lo = mid + 1
@@ -1561,6 +1570,41 @@ def overlap_curvature(cm: ti.template(), contact_out: ti.template(), w: ti.templ
 
 
 @ti.func
+def scan_range(cm: ti.template(), w: ti.template(), rf: ti.template()):
+    """(lo, hi): the wheel points a full scan without a window evaluates; every point outside has
+    no rail below it (gap BIG), and lo and hi themselves are such points (or the profile's ends).
+
+    The points whose tracing point lies over the displaced rail's table (:func:`table_range_displaced`),
+    one more on each side. For a rolled rail the table is widened by how far the roll moves a
+    point's table coordinate: with qr = pq + c (q - pq) + s (zw - pz) (to_rail_coordinates), a
+    point over the table (|qr - pq| <= R, R the table end's largest distance from the pivot) has
+    |q - qr| <= R (1 / c - 1) + (|s| / c) H, H = |zc - dz - pz| + BOUND_WHEEL_REACH bounding
+    |zw - pz| over the wheel points; one table step more absorbs rounding. Since the points
+    outside lo..hi have gap BIG and so do lo and hi (unless they are the profile's ends), the
+    minimum, the eq 10-19 pass and the overlap walks over lo..hi give the all-points results.
+    """
+    p = w.p
+    k = w.k
+    n = cm.wheel.shape[2]
+    axle = axle_direction(w.roll, w.yaw)
+    widen = 1.0
+    if rf.rolled != 0:
+        q0 = cm.grid[p, k, GRID_Q0]
+        q1 = q0 + cm.grid[p, k, GRID_DQ] * (cm.grid[p, k, GRID_N] - 1.0)
+        reach = ti.max(ti.abs(q0 - rf.pq), ti.abs(q1 - rf.pq))
+        height = ti.abs(w.zc0 - rf.dz - rf.pz) + cm.bounds[p, k, BOUND_WHEEL_REACH]
+        shift = reach * (1.0 / rf.c - 1.0) + ti.abs(rf.s) / rf.c * height
+        widen += shift * (1.0 / cm.grid[p, k, GRID_DQ])
+    first, last = table_range_displaced(cm, w, axle, rf.dy, widen)
+    lo = ti.max(first - 1, 0)
+    hi = ti.min(last + 1, n - 1)
+    if first > last:
+        lo = 0
+        hi = -1
+    return lo, hi
+
+
+@ti.func
 def wheel_contacts_window(cm: ti.template(), search: ti.template(), contact_out: ti.template(), side_out: ti.template(), w: ti.template(), rf: ti.template(), win: ti.template(), gaps: ti.template(), skin: ti.f64):
     """Contacts of one wheel at a given pose and rail state (the dynamics step's contact search).
 
@@ -1572,7 +1616,7 @@ def wheel_contacts_window(cm: ti.template(), search: ti.template(), contact_out:
 
     One pass computes and stores the gaps of the points evaluated, the eq 10-19 pass reads them.
     Points are evaluated over a window when the time loop provides one (skin > 0); at-pose calls
-    from Python pass skin 0: every point, every call.
+    from Python pass skin 0: every call a scan of the points over the rail table (:func:`scan_range`).
 
     The window is the span of points whose gap was below ``skin`` at the last full scan, widened by
     WINDOW_DILATION points. A point i outside the in-skin span (the dilation points included: their
@@ -1599,6 +1643,8 @@ def wheel_contacts_window(cm: ti.template(), search: ti.template(), contact_out:
     full = 1
     lo = 0
     hi = n - 1
+    if skin <= 0.0:
+        lo, hi = scan_range(cm, w, rf)
     if skin > 0.0 and win[b, k, WIN_VALID] > 0.5:
         vertical, across, yaw_term, within = window_motion(cm, w, rf, win)
         if (within == 1 and across + cm.bounds[w.p, k, BOUND_YAW_SENS] * yaw_term <= WINDOW_LATERAL_REACH
