@@ -87,3 +87,130 @@ def current_arch() -> str | None:
 def ti():
     """The taichi module, for kernel modules (``ti = _runtime.ti()`` at import is fine: no init)."""
     return _import_taichi()
+
+
+class _RecordingContext:
+    """A kernel launch context that records every argument setter called on it (and forwards it)."""
+
+    def __init__(self, ctx):
+        self._ctx = ctx
+        self.calls: list[tuple[str, tuple]] = []
+
+    def __getattr__(self, name):
+        target = getattr(self._ctx, name)
+        if not name.startswith("set_arg"):
+            return target
+
+        def record(*args):
+            self.calls.append((name, args))
+            return target(*args)
+
+        return record
+
+
+class _RecordingKernel:
+    """The compiled kernel, handing out a recording launch context."""
+
+    def __init__(self, kernel_cpp):
+        self.kernel_cpp = kernel_cpp
+        self.context: _RecordingContext | None = None
+
+    def make_launch_context(self):
+        self.context = _RecordingContext(self.kernel_cpp.make_launch_context())
+        return self.context
+
+
+class _RecordingProgram:
+    """The runtime's program, unwrapping the recording kernel and context and keeping the compiled
+    kernel data of the launch."""
+
+    def __init__(self, prog):
+        self._prog = prog
+        self.compiled = None
+        self.launched = False
+
+    def __getattr__(self, name):
+        return getattr(self._prog, name)
+
+    def compile_kernel(self, config, caps, kernel):
+        if isinstance(kernel, _RecordingKernel):
+            kernel = kernel.kernel_cpp
+        self.compiled = self._prog.compile_kernel(config, caps, kernel)
+        return self.compiled
+
+    def launch_kernel(self, compiled, ctx):
+        if isinstance(ctx, _RecordingContext):
+            ctx = ctx._ctx
+        result = self._prog.launch_kernel(compiled, ctx)
+        self.launched = True
+        return result
+
+
+class PreparedLaunch:
+    """A kernel bound to fixed argument objects, relaunched without Taichi's per-call Python work.
+
+    Taichi 1.7.4 spends about 0.2-0.3 ms of Python per launch of a kernel with a dozen array
+    arguments (the template-mapper lookup, type checks and one setter per array, argpack members
+    included) -- more than the forces kernel itself computes at B = 4. A prepared launch makes one
+    ordinary call that records the launch context's argument setters, then each call replays them
+    on a fresh context and launches the compiled kernel (measured: ~40 us instead of ~210 us for a
+    three-argument kernel with an argpack). It is the same launch as an ordinary call with the same
+    argument objects, so the arrays must stay alive and keep their shapes and addresses: the
+    caller writes new inputs into them in place. Only where the ordinary call takes no side path:
+    CPU arch, C-contiguous NumPy arrays (no copy-back callbacks), a kernel with no return value
+    and no print. Elsewhere (CUDA, where external arrays are staged per launch, or any surprise in
+    Taichi's internals) :func:`prepare_launch` returns a plain call of the kernel.
+
+    This relies on Taichi 1.7.4's ``Kernel.launch_kernel`` (kernel_impl.py): the one place that
+    knows it, next to :func:`init`. Tests compare the replayed launch with ordinary calls.
+    """
+
+    def __init__(self, kernel_cpp, compiled, calls, args):
+        self._args = args  # keeps the arrays whose addresses the recorded setters hold alive
+        self._kernel_cpp = kernel_cpp
+        self._compiled = compiled
+        self._calls = calls
+        self._prog = _import_taichi().lang.impl.get_runtime().prog
+
+    def __call__(self) -> None:
+        ctx = self._kernel_cpp.make_launch_context()
+        for name, args in self._calls:
+            getattr(ctx, name)(*args)
+        self._prog.launch_kernel(self._compiled, ctx)
+
+
+def prepare_launch(kernel, *args):
+    """A callable that launches ``kernel(*args)`` again and again (PreparedLaunch, or a plain
+    call where a prepared launch does not apply). Launches the kernel once now (compiling it if
+    needed): that launch is the caller's current call."""
+    import numpy as np  # noqa: PLC0415
+
+    ti_mod = _import_taichi()
+    plain = lambda: kernel(*args)  # noqa: E731
+    primal = getattr(kernel, "_primal", None)
+    arrays_ok = all(a.flags.c_contiguous for a in args if isinstance(a, np.ndarray))
+    if (_state["arch"] != "cpu" or primal is None or not arrays_ok or ti_mod.__version__ != (1, 7, 4)
+            or primal.return_type is not None or getattr(primal, "has_print", False)):
+        kernel(*args)
+        return plain
+    runtime = ti_mod.lang.impl.get_runtime()
+    prog = runtime.prog
+    recorder = _RecordingProgram(prog)
+    try:
+        key = primal.ensure_compiled(*args)
+        recording = _RecordingKernel(primal.compiled_kernels[key])
+        runtime.prog = recorder
+        try:
+            primal.launch_kernel(recording, *args)
+        finally:
+            runtime.prog = prog
+    except Exception:  # noqa: BLE001 - Taichi's internals differ from 1.7.4's: take the ordinary call
+        if recorder.launched:
+            return plain
+        kernel(*args)
+        return plain
+    if recording.context is None or recorder.compiled is None or not recorder.launched:
+        if not recorder.launched:
+            kernel(*args)
+        return plain
+    return PreparedLaunch(recording.kernel_cpp, recorder.compiled, recording.context.calls, args)

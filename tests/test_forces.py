@@ -162,6 +162,42 @@ def test_model_is_uploaded_once_for_many_calls():
     assert types.UPLOADS.count == mid
 
 
+def test_evaluator_calls_with_new_inputs_match_fresh_calls():
+    """A reused evaluator (a prepared launch from its second call on, _runtime.prepare_launch) gives
+    bit for bit the one-off call's results as its inputs change, for both rails shapes (1 or B rows)."""
+    model = lma_model(600)
+    ev = ForceEvaluator(model, 6)
+    for seed in range(8):
+        pose, motion, rails = _random_case(model, 6, seed=40 + seed)
+        if seed % 3 == 1:
+            rails = rails[:1]
+        got = ev(pose, motion, rails)
+        ref = forces_at_pose(model, pose, motion, rails)
+        np.testing.assert_array_equal(got.valid, ref.valid, err_msg=f"call {seed}: slots in use")
+        # Slots beyond a wheel's contact count keep an earlier call's values (Contacts.valid).
+        np.testing.assert_array_equal(got.contact[got.valid], ref.contact[ref.valid], err_msg=f"call {seed}: contacts")
+        for name in ("side", "wheel", "wheelset"):
+            np.testing.assert_array_equal(getattr(got, name), getattr(ref, name), err_msg=f"call {seed}: {name}")
+    assert len(ev._launch) == 2, "one prepared launch per rails shape"
+
+
+def test_scan_of_the_points_over_the_rail_table_matches_every_point():
+    """At-pose scans evaluate only the wheel points over the (displaced, rolled) rail table
+    (geometry._kernels.scan_range); the NumPy reference evaluates every point: the same contacts
+    with rails displaced by up to 6 mm and rolled by up to 0.05 rad, flange contact included."""
+    model = lma_model(600)
+    pose, motion, rails = _random_case(model, 32, seed=77)
+    rng = np.random.default_rng(77)
+    rails[:, :, 0] = rng.uniform(-0.006, 0.006, (32, 2))
+    rails[:, :, 2] = rng.uniform(-0.05, 0.05, (32, 2)) * (rng.uniform(size=(32, 2)) < 0.75)
+    pose[:, 0] += rails[:, 0, 0]  # follow the left rail so that most wheels still touch
+    a = forces_at_pose(model, pose, motion, rails)
+    b = forces_at_pose(model, pose, motion, rails, backend="numpy")
+    _assert_same(a, b, "displaced and rolled rails")
+    assert a.n_contacts.sum() > 16
+    assert (np.abs(a.field("contact_angle")) > 0.5).any(), "flange contacts expected"
+
+
 def test_bad_inputs_name_the_input():
     model = lma_model(600)
     pose, motion, rails = _random_case(model, 2, seed=4)

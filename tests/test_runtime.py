@@ -1,6 +1,6 @@
 """The runtime module: lazy Taichi, explicit arch, clear errors."""
 
-from __future__ import annotations
+# No "from __future__ import annotations": a kernel below needs its annotations as objects.
 
 import subprocess
 import sys
@@ -33,3 +33,37 @@ def test_unknown_arch_is_rejected_and_gpu_is_never_offered():
     for bad in ("gpu", "opengl", "metal", "vulkan", ""):
         with pytest.raises(ConfigError, match="arch"):
             _runtime.init(bad)
+
+
+def test_prepared_launch_replays_the_ordinary_launch():
+    """_runtime.prepare_launch: the replayed launch reads the bound arrays' new contents (NumPy
+    arrays and an argpack of Taichi ndarrays) like an ordinary call; a non-contiguous array takes
+    the ordinary call (and its error)."""
+    import numpy as np
+
+    _runtime.init("cpu")
+    ti = _runtime.ti()
+    pack_type = ti.types.argpack(a=ti.types.ndarray(dtype=ti.f64, ndim=1), b=ti.types.ndarray(dtype=ti.f64, ndim=1))
+
+    @ti.kernel
+    def affine(pack: pack_type, x: ti.types.ndarray(dtype=ti.f64, ndim=1), y: ti.types.ndarray(dtype=ti.f64, ndim=1)):
+        for i in range(x.shape[0]):
+            y[i] = 2.0 * x[i] + pack.a[i] * pack.b[i]
+
+    a = ti.ndarray(ti.f64, 5)
+    b = ti.ndarray(ti.f64, 5)
+    a.from_numpy(np.arange(5.0))
+    b.from_numpy(np.full(5, 10.0))
+    pack = pack_type(a=a, b=b)
+    x = np.arange(5.0)
+    y = np.zeros(5)
+    launch = _runtime.prepare_launch(affine, pack, x, y)
+    assert isinstance(launch, _runtime.PreparedLaunch)
+    np.testing.assert_array_equal(y, 2 * np.arange(5.0) + 10 * np.arange(5.0))  # the preparing launch
+    for k in range(3):
+        x[:] = 7.0 + k
+        b.from_numpy(np.full(5, float(k)))
+        launch()
+        np.testing.assert_array_equal(y, 2 * x + k * np.arange(5.0))
+    with pytest.raises(ValueError, match="contiguous"):  # Taichi's own error, from the ordinary call
+        _runtime.prepare_launch(affine, pack, x, np.zeros(10)[::2])

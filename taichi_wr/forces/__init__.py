@@ -143,17 +143,52 @@ class ForceEvaluator:
                                     single_point=self.single_point, eps_s=self.eps_s, zc_offset=model.layout.r0_mean)
         self.contacts = Contacts.empty(self.n_wheelsets)
         self._scratch = self.device.scratch(self.n_wheelsets)
+        # The kernel reads its inputs from these buffers: from the second call on, a prepared launch
+        # (_runtime.prepare_launch) is bound to them, so each call copies the inputs in and relaunches
+        # without Taichi's per-call argument setting (~0.2 ms of a ~0.5 ms call at B = 4). One
+        # buffer and launch per rails row count (1 or B).
+        self._pose = np.zeros((self.n_wheelsets, POSE_NCOL))
+        self._motion = np.zeros((self.n_wheelsets, MOT_NCOL))
+        self._rails: dict[int, np.ndarray] = {}
+        self._launch: dict[int, object] = {}
+        self._called: set[int] = set()
+
+    def _kernel_args(self, n_rail: int) -> tuple:
+        c = self.contacts
+        return (self.device.pack, self._par, self._pose, self._motion, self._rails[n_rail],
+                c.contact, c.side, c.wheel, c.wheelset, self._scratch, self.n_wheelsets <= SERIAL_MAX)
 
     def __call__(self, pose, motion, rails=None, *, check: bool = True) -> Contacts:
-        """Evaluate: pose (B, 4) types.POSE_*, motion (B, 8) types.MOT_*, rails (1 or B, 2, 6) types.RAIL_*."""
-        if check:
-            pose, motion, rails = check_inputs(self.n_wheelsets, pose, motion, rails)
+        """Evaluate: pose (B, 4) types.POSE_*, motion (B, 8) types.MOT_*, rails (1 or B, 2, 6) types.RAIL_*.
+
+        check=False skips the validation (the caller guarantees shapes (B, 4), (B, 8), (1 or B, 2, 6)
+        and finite values within check_inputs' ranges).
+        """
         from taichi_wr.forces._kernels import kernel_forces_at_pose  # noqa: PLC0415
 
-        c = self.contacts
-        kernel_forces_at_pose(self.device.pack, self._par, pose, motion, rails, c.contact, c.side, c.wheel, c.wheelset,
-                              self._scratch, self.n_wheelsets <= SERIAL_MAX)
-        return c
+        if check:
+            pose, motion, rails = check_inputs(self.n_wheelsets, pose, motion, rails)
+        elif rails is None:
+            rails = np.zeros((1, 2, RAIL_STATE_NCOL))
+        n_rail = rails.shape[0]
+        if n_rail not in self._rails:
+            self._rails[n_rail] = np.zeros((n_rail, 2, RAIL_STATE_NCOL))
+        np.copyto(self._pose, pose)
+        np.copyto(self._motion, motion)
+        np.copyto(self._rails[n_rail], rails)
+        launch = self._launch.get(n_rail)
+        if launch is not None:
+            launch()
+        elif n_rail in self._called:
+            # The second call with this rails shape: prepare (its recording launch is this call's).
+            from taichi_wr import _runtime  # noqa: PLC0415
+
+            self._launch[n_rail] = _runtime.prepare_launch(kernel_forces_at_pose, *self._kernel_args(n_rail))
+        else:
+            # A one-off evaluator (forces_at_pose) launches once: no preparation.
+            self._called.add(n_rail)
+            kernel_forces_at_pose(*self._kernel_args(n_rail))
+        return self.contacts
 
 
 def forces_at_pose(model, pose, motion, rails=None, *, params: ContactParameters | None = None,
