@@ -17,8 +17,9 @@ Measured, in this order, in one process:
   the Hertz table) and the first ``forces_at_pose`` call (kernel compile; ``--cache DIR`` uses a
   persistent offline cache instead of a fresh empty one, so that this becomes a cache load); the
   kernel modules are imported before, outside the timing;
-* per call at each B: (a) ``forces_at_pose`` (a fresh ForceEvaluator, buffers and parameter vector
-  each call), (b) one ``ForceEvaluator`` reused (``__call__``, input checks on), (c) ``solve_at_pose``
+* per call at each B: (a) ``forces_at_pose`` (the plain call: input checks, the evaluator it keeps
+  per model and options, fresh output arrays), (b) one ``ForceEvaluator`` reused (``__call__``,
+  input checks on), (c) ``solve_at_pose``
   (geometry only) with the same rail displacements; median and minimum over the calls (``--calls``
   at B = 4, fewer at larger B), and wheelsets/s of (b);
 * ``types.UPLOADS.count``: uploads in the process, and the increase over the 1000 calls of (a).

@@ -258,6 +258,8 @@ class DeviceContactModel:
     _scratch: dict = field(default_factory=dict, repr=False)
     #: Kernel struct arguments built for this model, by options (building one costs ~0.1 ms).
     structs: dict = field(default_factory=dict, repr=False)
+    #: forces.forces_at_pose's evaluators for this model, by (B, options): most recent last.
+    evaluators: dict = field(default_factory=dict, repr=False)
 
     def scratch(self, n_wheelsets: int):
         """The at-pose search's scratch argpack (window state, gap buffer) for B wheelsets, allocated

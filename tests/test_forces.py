@@ -181,6 +181,25 @@ def test_evaluator_calls_with_new_inputs_match_fresh_calls():
     assert len(ev._launch) == 2, "one prepared launch per rails shape"
 
 
+def test_plain_calls_share_a_kept_evaluator_safely_across_threads():
+    """forces_at_pose keeps an evaluator per model and options (forces.EVALUATOR_CACHE_SIZE of
+    them); calls from several threads take turns on it and each gets its own result arrays."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    import taichi_wr.forces as forces_module
+
+    model = lma_model(600)
+    cases = [_random_case(model, 4, seed=60 + i) for i in range(6)]
+    expected = [forces_at_pose(model, *case).wheelset for case in cases]
+    with ThreadPoolExecutor(3) as pool:
+        got = list(pool.map(lambda case: forces_at_pose(model, *case).wheelset, cases * 4))
+    for i, wheelset in enumerate(got):
+        np.testing.assert_array_equal(wheelset, expected[i % len(cases)])
+    for eps in np.linspace(0.01, 0.2, forces_module.EVALUATOR_CACHE_SIZE + 3):
+        forces_at_pose(model, *cases[0], eps_s=float(eps))
+    assert len(types.device_model(model).evaluators) == forces_module.EVALUATOR_CACHE_SIZE
+
+
 def test_scan_of_the_points_over_the_rail_table_matches_every_point():
     """At-pose scans evaluate only the wheel points over the (displaced, rolled) rail table
     (geometry._kernels.scan_range); the NumPy reference evaluates every point: the same contacts

@@ -14,6 +14,8 @@ Importing this package does not start Taichi.
 
 from __future__ import annotations
 
+import threading
+
 import numpy as np
 
 from taichi_wr.errors import ConfigError
@@ -152,6 +154,8 @@ class ForceEvaluator:
         self._rails: dict[int, np.ndarray] = {}
         self._launch: dict[int, object] = {}
         self._called: set[int] = set()
+        #: Held by forces_at_pose around a call on a shared evaluator (the buffers are the call's).
+        self.lock = threading.Lock()
 
     def _kernel_args(self, n_rail: int) -> tuple:
         c = self.contacts
@@ -191,6 +195,26 @@ class ForceEvaluator:
         return self.contacts
 
 
+#: How many evaluators forces_at_pose keeps per model (by batch size and options).
+EVALUATOR_CACHE_SIZE = 8
+
+
+def _evaluator(model, n_wheelsets, params, normal_law, single_point, eps_s) -> ForceEvaluator:
+    """forces_at_pose's evaluator for these options, kept on the model's device copy so that
+    repeated calls reuse its buffers and prepared launch (the least recently used one beyond
+    EVALUATOR_CACHE_SIZE is dropped). Each has a lock: calls from several threads take turns."""
+    cache = device_model(model).evaluators
+    key = (int(n_wheelsets), params, normal_law, bool(single_point), float(eps_s))
+    ev = cache.pop(key, None)
+    if ev is None:
+        ev = ForceEvaluator(model, n_wheelsets, params=params, normal_law=normal_law, single_point=single_point,
+                            eps_s=eps_s)
+    cache[key] = ev
+    while len(cache) > EVALUATOR_CACHE_SIZE:
+        cache.pop(next(iter(cache)))
+    return ev
+
+
 def forces_at_pose(model, pose, motion, rails=None, *, params: ContactParameters | None = None,
                    normal_law: str = "hertz", single_point: bool = False, eps_s: float = 0.05,
                    backend: str = "taichi") -> Contacts:
@@ -212,9 +236,10 @@ def forces_at_pose(model, pose, motion, rails=None, *, params: ContactParameters
     pose, motion, rails = check_inputs(nb, pose, motion, rails)
     params = params if params is not None else ContactParameters()
     if backend == "taichi":
-        ev = ForceEvaluator(model, nb, params=params, normal_law=normal_law, single_point=single_point, eps_s=eps_s)
-        res = ev(pose, motion, rails, check=False)
-        return Contacts(res.contact.copy(), res.side.copy(), res.wheel.copy(), res.wheelset.copy())
+        ev = _evaluator(model, nb, params, normal_law, single_point, eps_s)
+        with ev.lock:
+            res = ev(pose, motion, rails, check=False)
+            return Contacts(res.contact.copy(), res.side.copy(), res.wheel.copy(), res.wheelset.copy())
     if backend == "numpy":
         from taichi_wr.forces.reference import forces_at_pose_numpy  # noqa: PLC0415
 
