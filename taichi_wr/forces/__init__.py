@@ -116,7 +116,8 @@ class ForceEvaluator:
 
     Builds the device model (once per model), the kernel's option and material structs and the
     output buffers once; each call passes the three input arrays and returns a :class:`Contacts`
-    whose arrays are overwritten by the next call (copy them to keep them).
+    whose arrays are overwritten by the next call (copy them to keep them); the slots beyond a
+    wheel's contact count may hold an earlier call's values (``Contacts.valid``, ``Contacts.field``).
 
     Args:
         model: :class:`taichi_wr.layout.ContactModel` (P = 1 or B profile sets).
@@ -229,7 +230,7 @@ def forces_at_pose(model, pose, motion, rails=None, *, params: ContactParameters
         backend: "taichi" (one kernel launch) or "numpy" (the reference).
 
     Returns:
-        :class:`taichi_wr.types.Contacts` (fresh arrays).
+        :class:`taichi_wr.types.Contacts` (fresh arrays; the slots beyond a wheel's contact count are 0).
     """
     pose = np.atleast_2d(np.asarray(pose, dtype=np.float64))
     nb = pose.shape[0]
@@ -239,7 +240,9 @@ def forces_at_pose(model, pose, motion, rails=None, *, params: ContactParameters
         ev = _evaluator(model, nb, params, normal_law, single_point, eps_s)
         with ev.lock:
             res = ev(pose, motion, rails, check=False)
-            return Contacts(res.contact.copy(), res.side.copy(), res.wheel.copy(), res.wheelset.copy())
+            contact = res.contact.copy()
+            contact[~res.valid] = 0.0  # the slots beyond each wheel's count hold an earlier call's values
+            return Contacts(contact, res.side.copy(), res.wheel.copy(), res.wheelset.copy())
     if backend == "numpy":
         from taichi_wr.forces.reference import forces_at_pose_numpy  # noqa: PLC0415
 
