@@ -1295,9 +1295,11 @@ def window_motion(cm: ti.template(), w: ti.template(), rf: ti.template(), win: t
     """How far the wheel and rail have moved since the window's full scan: (vertical, across, yaw
     term, within limits 0/1), lengths in m.
 
-    g_i = zc + pz_i - z_rail(q_i) - dz_rail with q_i = sign (y + py_i - dy_rail). ``vertical`` =
-    |d zc| + |d dz_rail| + rail_reach |d roll_rail| moves every gap directly; ``across`` = |d y| +
-    |d dy_rail| + reach |d roll| + rail_reach |d roll_rail| bounds how far a wheel point moves
+    g_i = zc + pz_i - z_rail(q_i) - dz_rail with q_i = sign (y + py_i - dy_rail): the wheel and
+    rail positions enter only through their differences (on a rolled rail too: rolled_gap takes
+    the point relative to the displaced rail). ``vertical`` = |d(zc - dz_rail)| + rail_reach
+    |d roll_rail| moves every gap directly; ``across`` = |d(y - dy_rail)| + reach |d roll| +
+    rail_reach |d roll_rail| bounds how far a wheel point moves
     relative to the rail surface by translation, wheelset roll (a rigid rotation of the tracing
     points at zero yaw) and rail roll; the yaw moves tracing point i by at most K_i Y with the yaw
     term Y = max(|yaw_0|, |yaw|) |yaw - yaw_0| (types.window_yaw_sensitivity), valid while roll and
@@ -1310,8 +1312,9 @@ def window_motion(cm: ti.template(), w: ti.template(), rf: ti.template(), win: t
     b = w.b
     reach = cm.bounds[p, k, BOUND_WHEEL_REACH]
     d_rail = cm.bounds[p, k, BOUND_RAIL_REACH] * ti.abs(rf.roll - win[b, k, WIN_RAIL_ROLL])
-    vertical = ti.abs(w.zc0 - win[b, k, WIN_ZC]) + ti.abs(rf.dz - win[b, k, WIN_RAIL_DZ]) + d_rail
-    across = (ti.abs(w.y - win[b, k, WIN_Y]) + ti.abs(rf.dy - win[b, k, WIN_RAIL_DY])
+    # The gaps depend on the wheel and rail positions only through zc - dz_rail and y - dy_rail.
+    vertical = ti.abs((w.zc0 - rf.dz) - (win[b, k, WIN_ZC] - win[b, k, WIN_RAIL_DZ])) + d_rail
+    across = (ti.abs((w.y - rf.dy) - (win[b, k, WIN_Y] - win[b, k, WIN_RAIL_DY]))
               + reach * ti.abs(w.roll - win[b, k, WIN_ROLL]) + d_rail)
     yaw_max = ti.max(ti.abs(w.yaw), ti.abs(win[b, k, WIN_YAW]))
     yaw_term = yaw_max * ti.abs(w.yaw - win[b, k, WIN_YAW])
