@@ -236,6 +236,10 @@ class DeviceContactModel:
             (window_slope_near), for the window's per-point rescan rule.
         yaw_sens: (P, 2, n) per wheel point the bound K of how fast its tracing point moves with
             yaw (window_yaw_sensitivity), for the same rule.
+        blocks: (P, 2, nb, BLOCK_NCOL) per block of wheel points the ranges of eta, R and |tan
+            delta| (point_blocks), for the static search's block skipping.
+        rail_max: (P, 2, L, nt) range-maximum (sparse) table of the rail cells' highest points
+            (rail_range_max), for the same.
         kalker: (2, 4, 10, 3) Kalker's coefficient table (mechanics.kalker.KALKER_TABLE).
         hertz_s_min, hertz_step: the Hertz table's grid.
         pack: the argpack handed to every kernel (built once).
@@ -246,6 +250,8 @@ class DeviceContactModel:
     bounds: object = field(repr=False)
     slope_near: object = field(repr=False)
     yaw_sens: object = field(repr=False)
+    blocks: object = field(repr=False)
+    rail_max: object = field(repr=False)
     wheel: object = field(repr=False)
     rail: object = field(repr=False)
     grid: object = field(repr=False)
@@ -292,6 +298,8 @@ class DeviceContactModel:
             "bounds": np.concatenate([window_bounds(model), trace_monotonicity(model)], axis=2),
             "slope_near": window_slope_near(model),
             "yaw_sens": window_yaw_sensitivity(model),
+            "blocks": point_blocks(model),
+            "rail_max": rail_range_max(model),
         }
         dev = {name: _to_device(arr) for name, arr in arrays.items()}
         UPLOADS.count += 1
@@ -368,6 +376,99 @@ def trace_monotonicity(model) -> np.ndarray:
                     break
                 limit = yaw
             out[p, k] = (direction, limit) if limit >= 0.0 else (0.0, 0.0)
+    return out
+
+
+#: Columns of point_blocks (P, 2, nb, BLOCK_NCOL): the smallest and largest eta [m], radius R
+#: [m] (Hermite overshoot included) and |tan delta| of a block's points and its neighbours, and the
+#: block size M (wheel points; the same in every row).
+BLOCK_ETA_LO, BLOCK_ETA_HI, BLOCK_R_LO, BLOCK_R_HI, BLOCK_TAND, BLOCK_SIZE = range(6)
+BLOCK_NCOL = 6
+
+
+def block_size(n_points: int) -> int:
+    """Wheel points per block of the static search's block skipping: about n / 75, a power of two
+    in 4..64 (4 at n = 300, 16 at n = 1200: the most points skipped per bound evaluated,
+    docs/geometry.md "Windowed search")."""
+    m = 2.0 ** round(np.log2(max(n_points, 1) / 75.0))
+    return int(min(64, max(4, m)))
+
+
+def point_blocks(model) -> np.ndarray:
+    """(P, 2, nb, BLOCK_NCOL) per block b of wheel points (points bM .. bM + M - 1, M =
+    block_size(n), nb = ceil(n / M)): the ranges of eta, R and |tan delta| over the extended
+    segment of points bM - 2 .. bM + M + 1 (clamped to the profile), and everything between them:
+    eta and tan delta of an interpolated point are convex combinations of two neighbours'; its
+    radius (geometry._kernels.hermite_radius) h00 R_i + h01 R_j + d (h10 t_i + h11 t_j), with
+    h00 + h01 = 1, h00, h01 in [0, 1] and |h10|, |h11| <= 4/27, lies within d (|t_i| + |t_j|) 4/27
+    of [min R, max R] (d = eta_j - eta_i); that overshoot over every pair of the segment widens the
+    R range, plus 1e-12 m for rounding. geometry._kernels.block_bound turns a row into bounds of
+    the tracing points at a pose."""
+    from taichi_wr.layout import WHEEL_ETA, WHEEL_R, WHEEL_TAND  # noqa: PLC0415
+
+    n_sets, _, n = model.wheel.shape[:3]
+    m = block_size(n)
+    nb = (n + m - 1) // m
+    out = np.zeros((n_sets, 2, nb, BLOCK_NCOL))
+    for p in range(n_sets):
+        for k in range(2):
+            w = model.wheel[p, k]
+            eta, r, t = w[:, WHEEL_ETA], w[:, WHEEL_R], np.abs(w[:, WHEEL_TAND])
+            pair = np.zeros(n)  # overshoot of the interpolation between points i and i + 1
+            pair[:-1] = np.abs(np.diff(eta)) * (t[:-1] + t[1:]) * (4.0 / 27.0)
+            for b in range(nb):
+                a, e = max(b * m - 2, 0), min(b * m + m + 1, n - 1)
+                seg = slice(a, e + 1)
+                over = float(pair[a:e].max()) if e > a else 0.0
+                out[p, k, b] = (eta[seg].min(), eta[seg].max(), r[seg].min() - over - 1e-12,
+                                r[seg].max() + over + 1e-12, t[seg].max(), m)
+    return out
+
+
+def rail_cell_max(model) -> np.ndarray:
+    """(P, 2, nt) per rail-table cell j (nodes j, j + 1): the highest point of its cubic z_j + t (b
+    + t (c2 + t c3)), b = dz/dq dq (geometry._kernels.rail_z), t in [0, 1]: the ends and the
+    interior extrema, plus 1e-12 m for rounding. Cells beyond the used table repeat the last."""
+    from taichi_wr.layout import GRID_DQ, GRID_N, RAIL_C2, RAIL_C3, RAIL_DZDQ, RAIL_Z  # noqa: PLC0415
+
+    n_sets, _, nt = model.rail.shape[:3]
+    out = np.zeros((n_sets, 2, nt))
+    for p in range(n_sets):
+        for k in range(2):
+            nv = int(model.rail_grid[p, k, GRID_N])
+            c = model.rail[p, k, : nv - 1]
+            z0, c2, c3 = c[:, RAIL_Z], c[:, RAIL_C2], c[:, RAIL_C3]
+            b = c[:, RAIL_DZDQ] * model.rail_grid[p, k, GRID_DQ]
+            best = np.maximum(z0, z0 + b + c2 + c3)
+            qa, qb, qc = 3.0 * c3, 2.0 * c2, b
+            disc = qb * qb - 4.0 * qa * qc
+            with np.errstate(divide="ignore", invalid="ignore"):
+                root = np.sqrt(np.where(disc >= 0, disc, 0.0))
+                for sgn in (1.0, -1.0):
+                    tt = np.where(np.abs(qa) > 1e-300, (-qb + sgn * root) / (2.0 * qa), -qc / np.where(qb != 0, qb, 1.0))
+                    ok = (disc >= 0) & np.isfinite(tt) & (tt > 0.0) & (tt < 1.0)
+                    tt = np.where(ok, tt, 0.0)
+                    best = np.where(ok, np.maximum(best, z0 + tt * (b + tt * (c2 + tt * c3))), best)
+            out[p, k, : nv - 1] = best + 1e-12
+            out[p, k, nv - 1 :] = out[p, k, nv - 2]
+    return out
+
+
+def rail_range_max(model) -> np.ndarray:
+    """(P, 2, L, nt) sparse table of rail_cell_max: entry (l, j) is the highest point of cells
+    j .. j + 2^l - 1 (l = 0 .. L - 1, 2^(L-1) <= nt < 2^L; entries reaching past the table repeat
+    the last cells), so that the highest point of cells j0 .. j1 is the larger of entries
+    (l, j0) and (l, j1 - 2^l + 1), 2^l <= j1 - j0 + 1 < 2^(l+1) (geometry._kernels.rail_max_over)."""
+    cell = rail_cell_max(model)
+    nt = cell.shape[2]
+    levels = max(1, int(np.floor(np.log2(nt))) + 1)
+    out = np.zeros(cell.shape[:2] + (levels, nt))
+    out[:, :, 0] = cell
+    for lv in range(1, levels):
+        h = 1 << (lv - 1)
+        prev = out[:, :, lv - 1]
+        shifted = np.concatenate([prev[:, :, h:], np.repeat(prev[:, :, -1:], h, axis=2)], axis=2)
+        out[:, :, lv] = np.maximum(prev, shifted)
     return out
 
 

@@ -50,6 +50,12 @@ from taichi_wr.layout import (
 )
 from taichi_wr.types import (
     BIG,
+    BLOCK_ETA_HI,
+    BLOCK_ETA_LO,
+    BLOCK_R_HI,
+    BLOCK_R_LO,
+    BLOCK_SIZE,
+    BLOCK_TAND,
     MONOTONE_ROLL_LIMIT,
     WINDOW_LATERAL_REACH,
     WINDOW_ROLL_LIMIT,
@@ -94,7 +100,9 @@ STATUS_NO_CONTACT = int(Status.NO_CONTACT)
 _NDF = ti.types.ndarray(dtype=ti.f64)
 
 #: The device-resident contact model (types.DeviceContactModel.pack): wheel (P, 2, n, 6), rail
-#: (P, 2, nt, 5), grid (P, 2, 6), Hertz table (N_h, 3), Kalker table (2, 4, 10, 3).
+#: (P, 2, nt, 5), grid (P, 2, 6), Hertz table (N_h, 3), Kalker table (2, 4, 10, 3); the bounds of
+#: the windows and the static search (types.window_bounds, window_slope_near,
+#: window_yaw_sensitivity, point_blocks, rail_range_max).
 ContactTables = ti.types.argpack(
     wheel=ti.types.ndarray(dtype=ti.f64, ndim=4),
     rail=ti.types.ndarray(dtype=ti.f64, ndim=4),
@@ -104,6 +112,8 @@ ContactTables = ti.types.argpack(
     bounds=ti.types.ndarray(dtype=ti.f64, ndim=3),
     slope_near=ti.types.ndarray(dtype=ti.f64, ndim=3),
     yaw_sens=ti.types.ndarray(dtype=ti.f64, ndim=3),
+    blocks=ti.types.ndarray(dtype=ti.f64, ndim=4),
+    rail_max=ti.types.ndarray(dtype=ti.f64, ndim=4),
 )
 
 #: Scratch of the at-pose contact search: the contact-window state (B, 2, WIN_NCOL) and the gap
@@ -534,6 +544,69 @@ def side_minimum(cm: ti.template(), w: ti.template(), rf: ti.template()):
     return dmin, best_i, t
 
 
+#: Margin [m] of the block bounds (block_bound, rail_max_over): the tracing points and gaps they
+#: bound are computed with rounding errors of some 1e-16 m; a skipped block's bound clears its
+#: threshold by this much.
+BLOCK_MARGIN = 1.0e-9
+
+
+@ti.func
+def block_bound(cm: ti.template(), w: ti.template(), axle: ti.template(), beta: ti.i32):
+    """Bounds of the tracing points (eq 4-5) of block ``beta`` of wheel points at the pose of ``w``:
+    (pz_lo, q_lo, q_hi): every point of the block's extended segment (types.point_blocks: points
+    beta M - 2 .. beta M + M + 1 and every point interpolated between two of them) has pz >= pz_lo
+    and its tracing point's table coordinate q (undisplaced rail) in [q_lo, q_hi] (or no rail below).
+
+    Interval arithmetic on tracing_point's own expressions, with eta in [e0, e1], R in [r0, r1]
+    (R > 0) and |tan delta| <= tm from the block's row, u = lx^2 >= 0, s2 = ly^2 + lz^2, ly > 0:
+    a0 = eta - R t u / s2 in [e0 - r1 tm u / s2, e1 + r1 tm u / s2]; b0 = R sqrt(s2 - t^2 u) / s2 in
+    [r0 sqrt(max(s2 - tm^2 u, 0)) / s2, r1 sqrt(s2) / s2] (a point with s2 - t^2 u < 0 has no
+    tracing point: gap BIG); pz = lz a0 - ly b0 >= min(lz a0_lo, lz a0_hi) - ly b0_hi; py = ly a0 +
+    lz b0 within [ly a0_lo + min(lz b0), ly a0_hi + max(lz b0)], q = sign (y + py). pz_lo is lowered
+    by BLOCK_MARGIN and the q range widened by it (rounding)."""
+    p = w.p
+    k = w.k
+    ly = axle[1]
+    lz = axle[2]
+    u = axle[3]
+    inv_s2 = axle[4]
+    s2 = 1.0 / inv_s2
+    e0 = cm.blocks[p, k, beta, BLOCK_ETA_LO]
+    e1 = cm.blocks[p, k, beta, BLOCK_ETA_HI]
+    r0 = cm.blocks[p, k, beta, BLOCK_R_LO]
+    r1 = cm.blocks[p, k, beta, BLOCK_R_HI]
+    tm = cm.blocks[p, k, beta, BLOCK_TAND]
+    da = r1 * tm * u * inv_s2
+    a_lo = e0 - da
+    a_hi = e1 + da
+    b_lo = r0 * ti.sqrt(ti.max(s2 - tm * tm * u, 0.0)) * inv_s2
+    b_hi = r1 * ti.sqrt(s2) * inv_s2
+    pz_lo = ti.min(lz * a_lo, lz * a_hi) - ly * b_hi - BLOCK_MARGIN
+    py_lo = ly * a_lo + ti.min(lz * b_lo, lz * b_hi) - BLOCK_MARGIN
+    py_hi = ly * a_hi + ti.max(lz * b_lo, lz * b_hi) + BLOCK_MARGIN
+    sign = side_sign(k)
+    q1 = sign * (w.y + py_lo)
+    q2 = sign * (w.y + py_hi)
+    return pz_lo, ti.min(q1, q2), ti.max(q1, q2)
+
+
+@ti.func
+def rail_max_over(cm: ti.template(), p: ti.i32, k: ti.i32, q_lo: ti.f64, q_hi: ti.f64) -> ti.f64:
+    """Upper bound of the interpolated rail's height (rail_z) at every q in [q_lo, q_hi]: the
+    highest point of the cells of q_lo and q_hi, every cell between and one more on each side
+    (rounding of the cell index), from the sparse table types.rail_range_max (two lookups)."""
+    q0 = cm.grid[p, k, GRID_Q0]
+    inv_dq = 1.0 / cm.grid[p, k, GRID_DQ]
+    j_last = cm.grid[p, k, GRID_N] - 2.0
+    j0 = ti.cast(ti.min(ti.max((q_lo - q0) * inv_dq - 1.0, 0.0), j_last), ti.i32)
+    j1 = ti.cast(ti.min(ti.max((q_hi - q0) * inv_dq + 1.0, 0.0), j_last), ti.i32)
+    length = j1 - j0 + 1
+    lv = 0
+    while (2 << lv) <= length:
+        lv += 1
+    return ti.max(cm.rail_max[p, k, lv, j0], cm.rail_max[p, k, lv, j1 - (1 << lv) + 1])
+
+
 @ti.func
 def table_coordinate(cm: ti.template(), w: ti.template(), axle: ti.template(), i: ti.i32, dy: ti.f64) -> ti.f64:
     """Table coordinate s = (q - q0) / dq of wheel point i's tracing point over a rail displaced
@@ -606,7 +679,13 @@ def side_minimum_range(cm: ti.template(), w: ti.template(), lo: ti.i32, hi: ti.i
     window's first (1) or last (2) point (the minimum may continue outside it), or no point of the
     window has a rail below it (3): the caller then widens the window or searches every point. ``restrict`` = 1: a search
     of every point skips the points that are not over the rail table (:func:`table_range`; their
-    gap is BIG), which gives the same minimum.
+    gap is BIG), which gives the same minimum, and steps over every block of points (types.point_blocks)
+    whose bound pz_lo (:func:`block_bound`) has zc0 + pz_lo - z_top >= best (the best gap so far)
+    when the pass reaches it: the pruning test zc0 + pz_i - z_top < best then fails for each of
+    its points (pz_i >= pz_lo + BLOCK_MARGIN, floating-point addition being monotone), so each of
+    them has g_i = BIG, changes neither best nor, having no finite stencil, the lowest-parabola
+    minimum; skipping them leaves the registers as those points would (g_m1 = BIG, g_m2 = BIG
+    after two or more): the same bits, untraced.
     """
     p = w.p
     k = w.k
@@ -635,26 +714,49 @@ def side_minimum_range(cm: ti.template(), w: ti.template(), lo: ti.i32, hi: ti.i
     r_t = 0.0
     r_g = BIG
     r_q = 0.0
-    for i in range(i_start, i_end + 1):
-        px, py, pz, ok = tracing_point(cm.wheel[p, k, i, WHEEL_ETA], cm.wheel[p, k, i, WHEEL_R], cm.wheel[p, k, i, WHEEL_TAND], axle)
-        q = sign * (y + py - 0.0)
-        s = (q - q_lo) * inv_dq
-        g_i = BIG
-        if ok and s >= 0.0 and s <= s_hi and zc + pz - z_top < best:
-            zr, inside = rail_z(cm, p, k, q)
-            g = zc + pz - (zr + 0.0)
-            if inside:
-                g_i = g
-            if inside and g < best:
-                best = g
-                best_i = i
-                best_q = q
-        r, r_ti, found = stencil_minimum(g_m2, g_m1, g_i)
-        if found == 1 and r < r_best:
-            r_best, r_i, r_t, r_g, r_q = r, i - 1, r_ti, g_m1, q_m1
-        g_m2 = g_m1
-        g_m1 = g_i
-        q_m1 = q
+    m_blk = ti.cast(cm.blocks[p, k, 0, BLOCK_SIZE], ti.i32)
+    blk_hi = -1
+    i = i_start
+    while i <= i_end:
+        skip_to = -1
+        if restrict == 1 and i > blk_hi:
+            # Block skipping (windowed search only): a block whose every point the pruning below
+            # would leave unevaluated (gap BIG) is stepped over untraced.
+            beta = i // m_blk
+            blk_hi = beta * m_blk + m_blk - 1
+            if best < BIG:
+                pz_lo, blk_qlo, blk_qhi = block_bound(cm, w, axle, beta)
+                if zc + pz_lo - z_top >= best:
+                    skip_to = ti.min(blk_hi, i_end)
+        if skip_to >= 0:
+            # what the points i..skip_to do to the registers: g_i = BIG, no stencil minimum
+            if skip_to > i:
+                g_m2 = BIG
+            else:
+                g_m2 = g_m1
+            g_m1 = BIG
+            i = skip_to + 1
+        else:
+            px, py, pz, ok = tracing_point(cm.wheel[p, k, i, WHEEL_ETA], cm.wheel[p, k, i, WHEEL_R], cm.wheel[p, k, i, WHEEL_TAND], axle)
+            q = sign * (y + py - 0.0)
+            s = (q - q_lo) * inv_dq
+            g_i = BIG
+            if ok and s >= 0.0 and s <= s_hi and zc + pz - z_top < best:
+                zr, inside = rail_z(cm, p, k, q)
+                g = zc + pz - (zr + 0.0)
+                if inside:
+                    g_i = g
+                if inside and g < best:
+                    best = g
+                    best_i = i
+                    best_q = q
+            r, r_ti, found = stencil_minimum(g_m2, g_m1, g_i)
+            if found == 1 and r < r_best:
+                r_best, r_i, r_t, r_g, r_q = r, i - 1, r_ti, g_m1, q_m1
+            g_m2 = g_m1
+            g_m1 = g_i
+            q_m1 = q
+            i += 1
     edge = 0
     if lo > 0 or hi < n - 1:
         if best >= BIG:
@@ -877,7 +979,8 @@ def candidate_span(cm: ti.template(), w: ti.template(), dmin: ti.f64, approach: 
     candidate, and lo and hi themselves, whose outer neighbour side_contacts takes as absent, stay
     no candidates because their gap exceeds approach (with no parabola, the refined gap is the gap).
 
-    Rail lookups are made only where the result can depend on them. Every point is traced;
+    Rail lookups are made only where the result can depend on them. Every point outside the
+    skipped blocks (below) is traced;
     L_i = zc0 + pz_i - z_top - dmin <= g_i - dmin (z_top = GRID_ZMAX, the highest point of the
     interpolated rail) and U_i = |pz_{i+1} - pz_i| + S |q_{i+1} - q_i| >= |g_{i+1} - g_i| (S =
     slope_near of q_i's cell: the steepest rail slope within WINDOW_LATERAL_REACH of it; U_i = BIG
@@ -892,6 +995,32 @@ def candidate_span(cm: ti.template(), w: ti.template(), dmin: ti.f64, approach: 
     ended on, so every point not looked up has a larger gap than that one: the returned first index
     of the smallest gap over the looked-up points is the discrete minimum over all points exactly
     when it is i_fin (the windowed roll iteration's global check).
+
+    Block skipping: most points are not even traced. For the block of M points (types.point_blocks)
+    that the pass enters, :func:`block_bound` bounds every point of its extended segment (its points,
+    two more on each side, and every point interpolated between two of them): pz >= pz_lo and q in
+    [q_lo, q_hi], so g - dmin >= B = zc0 + pz_lo - zmax - dmin, zmax >= the rail's height over that
+    q range (z_top, or :func:`rail_max_over`). A block with B > thresh + BLOCK_MARGIN is skipped:
+    its points enter the pass as points with no rail below (use = 0: gap BIG, no lookup, no
+    test). This is the pass over every point with those points replaced (N against O):
+
+    * a skipped point i was no candidate in O: g_i - dmin > thresh >= approach, and its polished
+      refined gap is the gap of a point interpolated within half a step of i, inside the segment,
+      so > thresh as well; in N it is none either, and both count it as "gap > approach";
+    * a point next to a skipped block (beta M - 1 or beta M + M) is in the segment: no candidate in
+      O for the same reason; in N its skipped neighbour is BIG, so it makes no parabola and its
+      refined gap is its gap (exact, or L_i > thresh when not looked up): no candidate, "gap >
+      approach" in both;
+    * every other point has the same neighbours' traces, U and P in both passes, so its test (if
+      P = 1: exact gaps of itself and both neighbours, looked up in both because its P is 1) and
+      its "gap > approach" are the same; P only changes next to a skipped block (U = 0 toward a
+      point with use = 0), which can only drop lookups there, of points with gap - dmin > thresh.
+
+    So the candidates, lo and hi are the same, and every point looked up in O and not in N has a
+    gap above thresh + dmin > g(i_fin): the first index of the smallest gap is the same too. Once
+    the last three points before s have use = 0 (registers BIG, P = 0) and point s is skipped, the
+    steps up to the block's end only test points with gap BIG: the loop jumps there, setting
+    last_high (and hi, had no such point followed the last candidate yet) as those steps would.
     """
     p = w.p
     k = w.k
@@ -929,13 +1058,45 @@ def candidate_span(cm: ti.template(), w: ti.template(), dmin: ti.f64, approach: 
     u_a = 0.0
     pa = 0
     pb = 0
+    m_blk = ti.cast(cm.blocks[p, k, 0, BLOCK_SIZE], ti.i32)
+    blk_hi = -1
+    blk_skip = 0
     # Step s traces point s, decides P_{s-1}, gives the gap of point s - 2 and tests point s - 3.
-    for s in range(r_first, r_last + 4):
+    s = r_first
+    while s <= r_last + 3:
+        jumped = 0
+        if s <= r_last:
+            if s > blk_hi:
+                # the block of point s: skipped (its points taken as "no rail below") when its
+                # bound clears thresh (see the docstring)
+                beta = s // m_blk
+                blk_hi = beta * m_blk + m_blk - 1
+                pz_lo, blk_qlo, blk_qhi = block_bound(cm, w, axle, beta)
+                blk_skip = 0
+                blk_lb = zc + pz_lo - dmin
+                if blk_lb - z_top > thresh + BLOCK_MARGIN:
+                    blk_skip = 1
+                elif blk_lb - rail_max_over(cm, p, k, blk_qlo, blk_qhi) > thresh + BLOCK_MARGIN:
+                    blk_skip = 1
+            if (blk_skip == 1 and s >= r_first + 3 and use_a == 0 and use_b == 0 and pb == 0
+                    and g_prev >= BIG):
+                # Points s - 3 .. s - 1 had no rail below and s .. e - 1 are skipped: steps s .. e - 1
+                # would test points s - 3 .. e - 4, each no candidate with gap BIG > approach.
+                e = ti.min(blk_hi, r_last) + 1
+                if last >= 0 and hi_found == 0:
+                    hi = s - 3
+                    hi_found = 1
+                last_high = e - 4
+                g_prev2 = BIG
+                s = e
+                jumped = 1
+        if jumped == 1:
+            continue
         use_s = 0
         q_s = 0.0
         pz_s = 0.0
         l_s = 0.0
-        if s <= r_last:
+        if s <= r_last and blk_skip == 0:
             px, py, pz, ok = tracing_point(cm.wheel[p, k, s, WHEEL_ETA], cm.wheel[p, k, s, WHEEL_R], cm.wheel[p, k, s, WHEEL_TAND], axle)
             q = sign * (y + py - 0.0)
             ss = (q - q_lo) * inv_dq  # rail_cell's table coordinate: the same inside test
@@ -1002,6 +1163,7 @@ def candidate_span(cm: ti.template(), w: ti.template(), dmin: ti.f64, approach: 
         u_a = u_new
         pb = pa
         pa = p_new
+        s += 1
     if last >= 0 and hi_found == 0:
         hi = ti.min(r_last + 1, n - 1)
     if first < 0:
