@@ -979,48 +979,35 @@ def candidate_span(cm: ti.template(), w: ti.template(), dmin: ti.f64, approach: 
     candidate, and lo and hi themselves, whose outer neighbour side_contacts takes as absent, stay
     no candidates because their gap exceeds approach (with no parabola, the refined gap is the gap).
 
-    Rail lookups are made only where the result can depend on them. Every point outside the
-    skipped blocks (below) is traced;
-    L_i = zc0 + pz_i - z_top - dmin <= g_i - dmin (z_top = GRID_ZMAX, the highest point of the
-    interpolated rail) and U_i = |pz_{i+1} - pz_i| + S |q_{i+1} - q_i| >= |g_{i+1} - g_i| (S =
-    slope_near of q_i's cell: the steepest rail slope within WINDOW_LATERAL_REACH of it; U_i = BIG
-    beyond that reach; 0 next to a point with no rail below, where no parabola is made). A local
-    minimum's refined gap is the polished one (:func:`polished_minimum`): the gap of the point
-    interpolated at most half a step from point i, >= G_i - max(U_{i-1}, U_i) / 2, so a point with
-    L_i - (U_{i-1} + U_i) / 2 > ``thresh`` (>= approach) is no candidate. The rail is looked up for
-    every other point and for both neighbours of each; a point not looked up enters the pass only
-    as "gap > approach" (it is > L_i > thresh), which is all the test needs of it.
-
-    ``thresh`` is also >= g(i_fin) - dmin + PRUNE_MARGIN, i_fin the minimum the roll iteration
-    ended on, so every point not looked up has a larger gap than that one: the returned first index
-    of the smallest gap over the looked-up points is the discrete minimum over all points exactly
-    when it is i_fin (the windowed roll iteration's global check).
-
-    Block skipping: most points are not even traced. For the block of M points (types.point_blocks)
-    that the pass enters, :func:`block_bound` bounds every point of its extended segment (its points,
+    Block skipping: most points are not traced. For each block of M points (types.point_blocks)
+    the pass enters, :func:`block_bound` bounds every point of its extended segment (its points,
     two more on each side, and every point interpolated between two of them): pz >= pz_lo and q in
-    [q_lo, q_hi], so g - dmin >= B = zc0 + pz_lo - zmax - dmin, zmax >= the rail's height over that
-    q range (z_top, or :func:`rail_max_over`). A block with B > thresh + BLOCK_MARGIN is skipped:
-    its points enter the pass as points with no rail below (use = 0: gap BIG, no lookup, no
-    test). This is the pass over every point with those points replaced (N against O):
+    [q_lo, q_hi], so (a point with a rail below) g - dmin >= B = zc0 + pz_lo - zmax - dmin, zmax
+    >= the rail's height over that q range (z_top = GRID_ZMAX, else :func:`rail_max_over`). A
+    block with B > ``thresh`` + BLOCK_MARGIN is skipped: its points enter the pass as points with
+    no rail below (gap BIG: no trace, no lookup). Against the pass that looks every point up (O),
+    this pass (N) differs only at skipped points and their neighbours:
 
-    * a skipped point i was no candidate in O: g_i - dmin > thresh >= approach, and its polished
-      refined gap is the gap of a point interpolated within half a step of i, inside the segment,
-      so > thresh as well; in N it is none either, and both count it as "gap > approach";
-    * a point next to a skipped block (beta M - 1 or beta M + M) is in the segment: no candidate in
-      O for the same reason; in N its skipped neighbour is BIG, so it makes no parabola and its
-      refined gap is its gap (exact, or L_i > thresh when not looked up): no candidate, "gap >
-      approach" in both;
-    * every other point has the same neighbours' traces, U and P in both passes, so its test (if
-      P = 1: exact gaps of itself and both neighbours, looked up in both because its P is 1) and
-      its "gap > approach" are the same; P only changes next to a skipped block (U = 0 toward a
-      point with use = 0), which can only drop lookups there, of points with gap - dmin > thresh.
+    * a skipped point i is no candidate in O: g_i - dmin > thresh >= approach, and its refined gap
+      is the polished one (:func:`polished_minimum`), the gap of a point interpolated within half a
+      step of i, inside the segment, so > thresh as well; in N it is none either (gap BIG), and
+      both count it as "gap > approach" (last_high, hi);
+    * a point next to a skipped block (beta M - 1 or beta M + M) lies in the segment: no candidate
+      in O for the same reason; in N its neighbour is BIG, so it makes no parabola and its refined
+      gap is its own exact gap, > thresh: no candidate, "gap > approach" in both;
+    * every other point is tested on the same three exact gaps in both.
 
-    So the candidates, lo and hi are the same, and every point looked up in O and not in N has a
-    gap above thresh + dmin > g(i_fin): the first index of the smallest gap is the same too. Once
-    the last three points before s have use = 0 (registers BIG, P = 0) and point s is skipped, the
-    steps up to the block's end only test points with gap BIG: the loop jumps there, setting
-    last_high (and hi, had no such point followed the last candidate yet) as those steps would.
+    So the candidates, lo and hi are the same. ``thresh`` is also >= g(i_fin) - dmin +
+    PRUNE_MARGIN, i_fin the minimum the roll iteration ended on, so every skipped point has a
+    larger gap than that one: the returned first index of the smallest gap over the looked-up
+    points is the discrete minimum over all points exactly when it is i_fin (the windowed roll
+    iteration's global check). Once point s - 1 has gap BIG and point s is skipped, the steps up
+    to the block's end only test points with gap BIG: the loop jumps there, setting last_high (and
+    hi, had no such point followed the last candidate yet) as those steps would.
+
+    (Before the block skipping, every point was traced and a rail lookup was pruned per point with
+    L_i = zc0 + pz_i - z_top - dmin and a slope bound U_i on the neighbours' gap differences; with
+    the blocks skipped nearly every traced point needed its lookup, so that pruning is gone.)
     """
     p = w.p
     k = w.k
@@ -1033,7 +1020,6 @@ def candidate_span(cm: ti.template(), w: ti.template(), dmin: ti.f64, approach: 
     inv_dq = 1.0 / cm.grid[p, k, GRID_DQ]
     s_hi = cm.grid[p, k, GRID_N] - 1.0
     z_top = cm.grid[p, k, GRID_ZMAX]
-    j_max = cm.grid[p, k, GRID_N] - 1.0
     r_first, r_last = table_range(cm, w, axle)
     rf = rail_frame(cm, p, k, 0.0, 0.0, 0.0)
     first = -1
@@ -1046,29 +1032,16 @@ def candidate_span(cm: ti.template(), w: ti.template(), dmin: ti.f64, approach: 
     i_min = -1
     g_prev2 = BIG
     g_prev = BIG
-    # Registers: traced point s - 1 (a) and s - 2 (b); U_{s-2}; P_{s-2} (pa), P_{s-3} (pb).
-    qa = 0.0
-    pza = 0.0
-    la = 0.0
-    use_a = 0
-    qb = 0.0
-    pzb = 0.0
-    lb = 0.0
-    use_b = 0
-    u_a = 0.0
-    pa = 0
-    pb = 0
     m_blk = ti.cast(cm.blocks[p, k, 0, BLOCK_SIZE], ti.i32)
     blk_hi = -1
     blk_skip = 0
-    # Step s traces point s, decides P_{s-1}, gives the gap of point s - 2 and tests point s - 3.
+    # Step s gives the gap of point s and tests point s - 1.
     s = r_first
-    while s <= r_last + 3:
-        jumped = 0
+    while s <= r_last + 1:
+        g_cur = BIG
+        jump_to = -1
         if s <= r_last:
             if s > blk_hi:
-                # the block of point s: skipped (its points taken as "no rail below") when its
-                # bound clears thresh (see the docstring)
                 beta = s // m_blk
                 blk_hi = beta * m_blk + m_blk - 1
                 pz_lo, blk_qlo, blk_qhi = block_bound(cm, w, axle, beta)
@@ -1078,67 +1051,35 @@ def candidate_span(cm: ti.template(), w: ti.template(), dmin: ti.f64, approach: 
                     blk_skip = 1
                 elif blk_lb - rail_max_over(cm, p, k, blk_qlo, blk_qhi) > thresh + BLOCK_MARGIN:
                     blk_skip = 1
-            if (blk_skip == 1 and s >= r_first + 3 and use_a == 0 and use_b == 0 and pb == 0
-                    and g_prev >= BIG):
-                # Points s - 3 .. s - 1 had no rail below and s .. e - 1 are skipped: steps s .. e - 1
-                # would test points s - 3 .. e - 4, each no candidate with gap BIG > approach.
-                e = ti.min(blk_hi, r_last) + 1
-                if last >= 0 and hi_found == 0:
-                    hi = s - 3
-                    hi_found = 1
-                last_high = e - 4
-                g_prev2 = BIG
-                s = e
-                jumped = 1
-        if jumped == 1:
-            continue
-        use_s = 0
-        q_s = 0.0
-        pz_s = 0.0
-        l_s = 0.0
-        if s <= r_last and blk_skip == 0:
-            px, py, pz, ok = tracing_point(cm.wheel[p, k, s, WHEEL_ETA], cm.wheel[p, k, s, WHEEL_R], cm.wheel[p, k, s, WHEEL_TAND], axle)
-            q = sign * (y + py - 0.0)
-            ss = (q - q_lo) * inv_dq  # rail_cell's table coordinate: the same inside test
-            if ok and ss >= 0.0 and ss <= s_hi:
-                use_s = 1
-            q_s = q
-            pz_s = pz
-            l_s = zc + pz - z_top - dmin
-        u_new = 0.0
-        # U_{s-1} only matters to a point whose L exceeds thresh (the others are looked up anyway).
-        if use_a == 1 and use_s == 1 and (la > thresh or l_s > thresh):
-            dq_s = ti.abs(q_s - qa)
-            if dq_s > WINDOW_LATERAL_REACH:
-                u_new = BIG
-            else:
-                j = ti.cast(ti.min(ti.max((qa - q_lo) * inv_dq, 0.0), j_max), ti.i32)
-                u_new = ti.abs(pz_s - pza) + cm.slope_near[p, k, j] * dq_s
-        p_new = 0
-        if use_a == 1:
-            # 0.5, not the parabola's 1 / 8: a polished refined gap (polished_minimum) is the gap
-            # of a point up to half a step away, at least L_i - max(U_{i-1}, U_i) / 2
-            if not (la - 0.5 * (u_a + u_new) > thresh):
-                p_new = 1
-        pt = s - 2  # the point whose gap enters now
-        if pt >= r_first:
-            g_cur = BIG
-            if use_b == 1:
-                if pb == 1 or pa == 1 or p_new == 1:
-                    zr, inside = rail_z(cm, p, k, qb)
-                    g_raw = zc + pzb - (zr + 0.0)  # point_gap's expression
+            if blk_skip == 0:
+                px, py, pz, ok = tracing_point(cm.wheel[p, k, s, WHEEL_ETA], cm.wheel[p, k, s, WHEEL_R], cm.wheel[p, k, s, WHEEL_TAND], axle)
+                q = sign * (y + py - 0.0)
+                ss = (q - q_lo) * inv_dq  # rail_cell's table coordinate: the same inside test
+                if ok and ss >= 0.0 and ss <= s_hi:
+                    zr, inside = rail_z(cm, p, k, q)
+                    g_raw = zc + pz - (zr + 0.0)  # point_gap's expression
                     if g_raw < g_min:
                         g_min = g_raw
-                        i_min = pt
+                        i_min = s
                     g_cur = g_raw - dmin
-                else:
-                    g_cur = lb  # > thresh >= approach: all the test needs of this point
-            i = pt - 1
+            elif s >= 1 and g_prev >= BIG:
+                jump_to = ti.min(blk_hi, r_last) + 1
+        if jump_to >= 0:
+            # steps s .. jump_to - 1 would test points s - 1 .. jump_to - 2, all with gap BIG
+            if last >= 0 and hi_found == 0:
+                hi = s - 1
+                hi_found = 1
+            last_high = jump_to - 2
+            g_prev2 = BIG
+            g_prev = BIG
+            s = jump_to
+        else:
+            i = s - 1
             if i >= 0:
                 left_ok = (i == 0) or (g_prev <= g_prev2)
                 right_ok = (i == n - 1) or (g_prev < g_cur)
                 is_candidate = 0
-                if pb == 1 and left_ok and right_ok and g_prev < BIG:
+                if left_ok and right_ok and g_prev < BIG:
                     gref = g_prev
                     den = g_prev2 - 2.0 * g_prev + g_cur
                     if i > 0 and i < n - 1 and g_prev2 < BIG and g_cur < BIG and den > 0.0:
@@ -1158,12 +1099,7 @@ def candidate_span(cm: ti.template(), w: ti.template(), dmin: ti.f64, approach: 
                         hi_found = 1
             g_prev2 = g_prev
             g_prev = g_cur
-        qb, pzb, lb, use_b = qa, pza, la, use_a
-        qa, pza, la, use_a = q_s, pz_s, l_s, use_s
-        u_a = u_new
-        pb = pa
-        pa = p_new
-        s += 1
+            s += 1
     if last >= 0 and hi_found == 0:
         hi = ti.min(r_last + 1, n - 1)
     if first < 0:
