@@ -316,6 +316,15 @@ def rail_frame(cm: ti.template(), p: ti.i32, k: ti.i32, dy: ti.f64, dz: ti.f64, 
 
 
 @ti.func
+def unrolled_frame(cm: ti.template(), p: ti.i32, k: ti.i32):
+    """rail_frame(cm, p, k, 0, 0, 0) without its trigonometry: the undisplaced, unrolled rail of the
+    static search (c = 1, s = 0, top = GRID_ZMAX; rail_frame's s = sin(+-0) differs only in the
+    sign of zero, which no unrolled formula reads)."""
+    return RailFrame(dy=0.0, dz=0.0, roll=0.0, c=1.0, s=0.0, pq=cm.grid[p, k, GRID_PIVOT_Q], pz=cm.grid[p, k, GRID_PIVOT_Z],
+                     top=cm.grid[p, k, GRID_ZMAX], rolled=0)
+
+
+@ti.func
 def to_rail_coordinates(rf: ti.template(), q: ti.f64, zr: ti.f64):
     """A point (q outward, z) relative to the displaced rail, in the unrolled rail's table frame."""
     dq = q - rf.pq
@@ -670,9 +679,9 @@ def table_range_displaced(cm: ti.template(), w: ti.template(), axle: ti.template
 
 
 @ti.func
-def side_minimum_range(cm: ti.template(), w: ti.template(), lo: ti.i32, hi: ti.i32, restrict: ti.i32):
+def side_minimum_range(cm: ti.template(), w: ti.template(), axle: ti.template(), lo: ti.i32, hi: ti.i32, restrict: ti.i32):
     """:func:`side_minimum` of an undisplaced, unrolled rail over the wheel points lo..hi only
-    (the windowed roll iteration): (dmin, index, t, edge).
+    (the windowed roll iteration): (dmin, index, t, edge). ``axle``: axle_direction(w.roll, w.yaw).
 
     The same arithmetic and pruning as :func:`side_minimum`, so over 0..n-1 it returns the same
     bits. ``edge`` != 0 when the range is a window (not 0..n-1) and its discrete minimum lies on the
@@ -691,7 +700,6 @@ def side_minimum_range(cm: ti.template(), w: ti.template(), lo: ti.i32, hi: ti.i
     k = w.k
     y = w.y
     zc = w.zc0
-    axle = axle_direction(w.roll, w.yaw)
     n = cm.wheel.shape[2]
     z_top = cm.grid[p, k, GRID_ZMAX]
     q_lo = cm.grid[p, k, GRID_Q0]
@@ -772,7 +780,7 @@ def side_minimum_range(cm: ti.template(), w: ti.template(), lo: ti.i32, hi: ti.i
             best_i = 0
     dmin = best
     t = 0.0
-    rf = rail_frame(cm, p, k, 0.0, 0.0, 0.0)
+    rf = unrolled_frame(cm, p, k)
     if best < BIG and best_i > 0 and best_i < n - 1:
         g_left = point_gap(cm, w, rf, best_i - 1, zc, axle)
         g_right = point_gap(cm, w, rf, best_i + 1, zc, axle)
@@ -964,9 +972,10 @@ PRUNE_MARGIN = 1.0e-9
 
 
 @ti.func
-def candidate_span(cm: ti.template(), w: ti.template(), dmin: ti.f64, approach: ti.f64, thresh: ti.f64):
+def candidate_span(cm: ti.template(), w: ti.template(), axle: ti.template(), dmin: ti.f64, approach: ti.f64, thresh: ti.f64):
     """The stretch of wheel points that decides :func:`side_contacts` of an undisplaced, unrolled
     rail, and the discrete minimum of the distance function: (lo, hi, index of the minimum).
+    ``axle``: axle_direction(w.roll, w.yaw).
 
     One tight pass (no contact bookkeeping) over the points over the rail table (:func:`table_range`;
     the others have gap BIG, which the registers start with) applies the eq 12 candidate test of
@@ -1011,7 +1020,6 @@ def candidate_span(cm: ti.template(), w: ti.template(), dmin: ti.f64, approach: 
     """
     p = w.p
     k = w.k
-    axle = axle_direction(w.roll, w.yaw)
     n = cm.wheel.shape[2]
     y = w.y
     zc = w.zc0
@@ -1021,7 +1029,7 @@ def candidate_span(cm: ti.template(), w: ti.template(), dmin: ti.f64, approach: 
     s_hi = cm.grid[p, k, GRID_N] - 1.0
     z_top = cm.grid[p, k, GRID_ZMAX]
     r_first, r_last = table_range(cm, w, axle)
-    rf = rail_frame(cm, p, k, 0.0, 0.0, 0.0)
+    rf = unrolled_frame(cm, p, k)
     first = -1
     last = -1
     lo = 0
@@ -1109,8 +1117,8 @@ def candidate_span(cm: ti.template(), w: ti.template(), dmin: ti.f64, approach: 
 
 
 @ti.func
-def dmin_roll_rate(cm: ti.template(), w: ti.template(), i: ti.i32) -> ti.f64:
-    """d(dmin)/d(roll) of wheel ``w`` (unrolled, undisplaced rail), from its minimum point i (envelope theorem).
+def dmin_roll_rate(cm: ti.template(), w: ti.template(), axle: ti.template(), i: ti.i32) -> ti.f64:
+    """d(dmin)/d(roll) of wheel ``w`` (unrolled, undisplaced rail), from its minimum point i (envelope theorem); ``axle``: axle_direction(w.roll, w.yaw).
 
     A roll increment rotates the point's offset (py, pz) about x: d py = -pz d theta,
     d pz = py d theta; with q = sign (y + py) the gap zc + pz - z_rail(q) changes at the rate
@@ -1118,7 +1126,6 @@ def dmin_roll_rate(cm: ti.template(), w: ti.template(), i: ti.i32) -> ti.f64:
     """
     p = w.p
     k = w.k
-    axle = axle_direction(w.roll, w.yaw)
     px, py, pz, ok = tracing_point(cm.wheel[p, k, i, WHEEL_ETA], cm.wheel[p, k, i, WHEEL_R], cm.wheel[p, k, i, WHEEL_TAND], axle)
     sign = side_sign(k)
     zr, dzdq, curv, inside = rail_height(cm, p, k, sign * (w.y + py))
@@ -1133,6 +1140,7 @@ def roll_residual(cm: ti.template(), p: ti.i32, y: ti.f64, zc0: ti.f64, roll: ti
     idx = ti.Vector([0, 0])
     frac = ti.Vector([0.0, 0.0])
     rate = ti.Vector([0.0, 0.0])
+    axle = axle_direction(roll, yaw)
     for k in range(2):
         w = WheelCtx(b=0, p=p, k=k, y=y, zc0=zc0, zc=zc0, roll=roll, yaw=yaw)
         rf = rail_frame(cm, p, k, 0.0, 0.0, 0.0)
@@ -1140,7 +1148,7 @@ def roll_residual(cm: ti.template(), p: ti.i32, y: ti.f64, zc0: ti.f64, roll: ti
         d[k] = dk
         idx[k] = ik
         frac[k] = tk
-        rate[k] = dmin_roll_rate(cm, w, ik)
+        rate[k] = dmin_roll_rate(cm, w, axle, ik)
     return d[0] - d[1], rate[0] - rate[1], d, idx, frac
 
 
@@ -1160,6 +1168,7 @@ def roll_residual_range(cm: ti.template(), p: ti.i32, y: ti.f64, zc0: ti.f64, ro
     frac = ti.Vector([0.0, 0.0])
     rate = ti.Vector([0.0, 0.0])
     n = cm.wheel.shape[2]
+    axle = axle_direction(roll, yaw)  # once for both wheels and every window
     for k in range(2):
         w = WheelCtx(b=0, p=p, k=k, y=y, zc0=zc0, zc=zc0, roll=roll, yaw=yaw)
         lo = 0
@@ -1170,7 +1179,7 @@ def roll_residual_range(cm: ti.template(), p: ti.i32, y: ti.f64, zc0: ti.f64, ro
         searching = 1
         for attempt in range(WINDOW_WIDENINGS + 2):  # one call site of side_minimum_range (compile time)
             if searching == 1:
-                dk, ik, tk, edge = side_minimum_range(cm, w, lo, hi, restrict)
+                dk, ik, tk, edge = side_minimum_range(cm, w, axle, lo, hi, restrict)
                 if edge == 3 or (edge != 0 and attempt >= WINDOW_WIDENINGS):
                     lo = 0
                     hi = n - 1
@@ -1183,7 +1192,7 @@ def roll_residual_range(cm: ti.template(), p: ti.i32, y: ti.f64, zc0: ti.f64, ro
                     d[k] = dk
                     idx[k] = ik
                     frac[k] = tk
-        rate[k] = dmin_roll_rate(cm, w, idx[k])
+        rate[k] = dmin_roll_rate(cm, w, axle, idx[k])
     return d[0] - d[1], rate[0] - rate[1], d, idx, frac
 
 
@@ -1888,7 +1897,7 @@ def kernel_static_contact(
                             elif half > 0:
                                 g_at = point_gap(cm, w, rf, i_fin[k], zc0, axle)
                                 thresh = ti.max(approach, g_at - dmin) + PRUNE_MARGIN
-                                lo, hi, i_global = candidate_span(cm, w, dmin, approach, thresh)
+                                lo, hi, i_global = candidate_span(cm, w, axle, dmin, approach, thresh)
                                 if i_global != i_fin[k]:
                                     missed = 1
                                     scan = 0
