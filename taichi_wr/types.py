@@ -238,8 +238,8 @@ class DeviceContactModel:
             yaw (window_yaw_sensitivity), for the same rule.
         blocks: (P, 2, nb, BLOCK_NCOL) per block of wheel points the ranges of eta, R and |tan
             delta| (point_blocks), for the static search's block skipping.
-        rail_max: (P, 2, L, nt) range-maximum (sparse) table of the rail cells' highest points
-            (rail_range_max), for the same.
+        rail_max: (P, 2, 3, L, nt) range-maximum (sparse) tables of the rail cells' highest
+            points and slopes (rail_range_max), for the same.
         kalker: (2, 4, 10, 3) Kalker's coefficient table (mechanics.kalker.KALKER_TABLE).
         hertz_s_min, hertz_step: the Hertz table's grid.
         pack: the argpack handed to every kernel (built once).
@@ -380,10 +380,11 @@ def trace_monotonicity(model) -> np.ndarray:
 
 
 #: Columns of point_blocks (P, 2, nb, BLOCK_NCOL): the smallest and largest eta [m], radius R
-#: [m] (Hermite overshoot included) and |tan delta| of a block's points and its neighbours, and the
-#: block size M (wheel points; the same in every row).
-BLOCK_ETA_LO, BLOCK_ETA_HI, BLOCK_R_LO, BLOCK_R_HI, BLOCK_TAND, BLOCK_SIZE = range(6)
-BLOCK_NCOL = 6
+#: [m] (Hermite overshoot included) and |tan delta| of a block's points and its neighbours, the
+#: block size M (wheel points; the same in every row), the slope c of the segment's chord and the
+#: range of R - c eta [m] over the segment (interpolated points included).
+BLOCK_ETA_LO, BLOCK_ETA_HI, BLOCK_R_LO, BLOCK_R_HI, BLOCK_TAND, BLOCK_SIZE, BLOCK_CHORD, BLOCK_DEV_LO, BLOCK_DEV_HI = range(9)
+BLOCK_NCOL = 9
 
 
 def block_size(n_points: int) -> int:
@@ -402,8 +403,12 @@ def point_blocks(model) -> np.ndarray:
     radius (geometry._kernels.hermite_radius) h00 R_i + h01 R_j + d (h10 t_i + h11 t_j), with
     h00 + h01 = 1, h00, h01 in [0, 1] and |h10|, |h11| <= 4/27, lies within d (|t_i| + |t_j|) 4/27
     of [min R, max R] (d = eta_j - eta_i); that overshoot over every pair of the segment widens the
-    R range, plus 1e-12 m for rounding. geometry._kernels.block_bound turns a row into bounds of
-    the tracing points at a pose."""
+    R range, plus 1e-12 m for rounding. The chord slope c = (R_e - R_a) / (eta_e - eta_a) of the
+    segment's end points a, e and the range of D = R - c eta: at the points, and between points i, j
+    = i + 1 at the fraction s, D(s) = h00 D_i + h01 D_j + d s (1 - s) ((1 - s)(t_i - c) - s (t_j - c))
+    (the h01 - s = -s (1 - s)(1 - 2 s) of the linear eta folded in), within d max(|t_i - c|, |t_j -
+    c|) / 4 of [min D, max D]. geometry._kernels.block_bound and block_gap_bound turn a row into
+    bounds of the tracing points and gaps at a pose."""
     from taichi_wr.layout import WHEEL_ETA, WHEEL_R, WHEEL_TAND  # noqa: PLC0415
 
     n_sets, _, n = model.wheel.shape[:3]
@@ -416,12 +421,18 @@ def point_blocks(model) -> np.ndarray:
             eta, r, t = w[:, WHEEL_ETA], w[:, WHEEL_R], np.abs(w[:, WHEEL_TAND])
             pair = np.zeros(n)  # overshoot of the interpolation between points i and i + 1
             pair[:-1] = np.abs(np.diff(eta)) * (t[:-1] + t[1:]) * (4.0 / 27.0)
+            ts = w[:, WHEEL_TAND]
             for b in range(nb):
                 a, e = max(b * m - 2, 0), min(b * m + m + 1, n - 1)
                 seg = slice(a, e + 1)
                 over = float(pair[a:e].max()) if e > a else 0.0
+                chord = (r[e] - r[a]) / (eta[e] - eta[a]) if eta[e] != eta[a] else 0.0
+                dev = r[seg] - chord * eta[seg]
+                mis = np.abs(ts[seg] - chord)
+                dev_over = float((np.abs(np.diff(eta[seg])) * np.maximum(mis[:-1], mis[1:])).max()) / 4.0 if e > a else 0.0
                 out[p, k, b] = (eta[seg].min(), eta[seg].max(), r[seg].min() - over - 1e-12,
-                                r[seg].max() + over + 1e-12, t[seg].max(), m)
+                                r[seg].max() + over + 1e-12, t[seg].max(), m, chord,
+                                dev.min() - dev_over - 1e-12, dev.max() + dev_over + 1e-12)
     return out
 
 
@@ -454,21 +465,51 @@ def rail_cell_max(model) -> np.ndarray:
     return out
 
 
+def rail_cell_slopes(model) -> np.ndarray:
+    """(P, 2, 2, nt) per rail-table cell j: the largest and the negated smallest slope dz/dq of its
+    cubic, (b + t (2 c2 + 3 c3 t)) / dq for t in [0, 1] (the ends and the vertex), widened by 1e-9
+    for rounding. Cells beyond the used table repeat the last."""
+    from taichi_wr.layout import GRID_DQ, GRID_N, RAIL_C2, RAIL_C3, RAIL_DZDQ  # noqa: PLC0415
+
+    n_sets, _, nt = model.rail.shape[:3]
+    out = np.zeros((n_sets, 2, 2, nt))
+    for p in range(n_sets):
+        for k in range(2):
+            nv = int(model.rail_grid[p, k, GRID_N])
+            dq = model.rail_grid[p, k, GRID_DQ]
+            c = model.rail[p, k, : nv - 1]
+            b, c2, c3 = c[:, RAIL_DZDQ] * dq, c[:, RAIL_C2], c[:, RAIL_C3]
+            ends = np.stack([b, b + 2.0 * c2 + 3.0 * c3])
+            with np.errstate(divide="ignore", invalid="ignore"):
+                tv = np.where(c3 != 0.0, -c2 / (3.0 * np.where(c3 != 0.0, c3, 1.0)), -1.0)
+            inside = (tv > 0.0) & (tv < 1.0)
+            tv = np.where(inside, tv, 0.0)
+            vertex = np.where(inside, b + tv * (2.0 * c2 + 3.0 * c3 * tv), ends[0])
+            hi = np.maximum(ends.max(axis=0), vertex) / dq + 1e-9
+            lo = np.minimum(ends.min(axis=0), vertex) / dq - 1e-9
+            out[p, k, 0, : nv - 1] = hi
+            out[p, k, 1, : nv - 1] = -lo
+            out[p, k, :, nv - 1 :] = out[p, k, :, nv - 2 : nv - 1]
+    return out
+
+
 def rail_range_max(model) -> np.ndarray:
-    """(P, 2, L, nt) sparse table of rail_cell_max: entry (l, j) is the highest point of cells
-    j .. j + 2^l - 1 (l = 0 .. L - 1, 2^(L-1) <= nt < 2^L; entries reaching past the table repeat
-    the last cells), so that the highest point of cells j0 .. j1 is the larger of entries
-    (l, j0) and (l, j1 - 2^l + 1), 2^l <= j1 - j0 + 1 < 2^(l+1) (geometry._kernels.rail_max_over)."""
-    cell = rail_cell_max(model)
-    nt = cell.shape[2]
+    """(P, 2, 3, L, nt) sparse tables of three per-cell quantities q: the cell's highest point
+    (rail_cell_max), its largest slope and its negated smallest slope (rail_cell_slopes). Entry
+    (q, l, j) is the largest of cells j .. j + 2^l - 1 (l = 0 .. L - 1, 2^(L-1) <= nt < 2^L; entries
+    reaching past the table repeat the last cells), so that the largest over cells j0 .. j1 is the
+    larger of entries (q, l, j0) and (q, l, j1 - 2^l + 1), 2^l <= j1 - j0 + 1 < 2^(l+1)
+    (geometry._kernels.rail_max_over, rail_slopes_over)."""
+    cell = np.concatenate([rail_cell_max(model)[:, :, None], rail_cell_slopes(model)], axis=2)
+    nt = cell.shape[3]
     levels = max(1, int(np.floor(np.log2(nt))) + 1)
-    out = np.zeros(cell.shape[:2] + (levels, nt))
-    out[:, :, 0] = cell
+    out = np.zeros(cell.shape[:3] + (levels, nt))
+    out[:, :, :, 0] = cell
     for lv in range(1, levels):
         h = 1 << (lv - 1)
-        prev = out[:, :, lv - 1]
-        shifted = np.concatenate([prev[:, :, h:], np.repeat(prev[:, :, -1:], h, axis=2)], axis=2)
-        out[:, :, lv] = np.maximum(prev, shifted)
+        prev = out[:, :, :, lv - 1]
+        shifted = np.concatenate([prev[..., h:], np.repeat(prev[..., -1:], h, axis=-1)], axis=-1)
+        out[:, :, :, lv] = np.maximum(prev, shifted)
     return out
 
 

@@ -50,6 +50,8 @@ from taichi_wr.layout import (
 )
 from taichi_wr.types import (
     BIG,
+    BLOCK_CHORD,
+    BLOCK_DEV_HI,
     BLOCK_ETA_HI,
     BLOCK_ETA_LO,
     BLOCK_R_HI,
@@ -113,7 +115,7 @@ ContactTables = ti.types.argpack(
     slope_near=ti.types.ndarray(dtype=ti.f64, ndim=3),
     yaw_sens=ti.types.ndarray(dtype=ti.f64, ndim=3),
     blocks=ti.types.ndarray(dtype=ti.f64, ndim=4),
-    rail_max=ti.types.ndarray(dtype=ti.f64, ndim=4),
+    rail_max=ti.types.ndarray(dtype=ti.f64, ndim=5),
 )
 
 #: Scratch of the at-pose contact search: the contact-window state (B, 2, WIN_NCOL) and the gap
@@ -600,10 +602,10 @@ def block_bound(cm: ti.template(), w: ti.template(), axle: ti.template(), beta: 
 
 
 @ti.func
-def rail_max_over(cm: ti.template(), p: ti.i32, k: ti.i32, q_lo: ti.f64, q_hi: ti.f64) -> ti.f64:
-    """Upper bound of the interpolated rail's height (rail_z) at every q in [q_lo, q_hi]: the
-    highest point of the cells of q_lo and q_hi, every cell between and one more on each side
-    (rounding of the cell index), from the sparse table types.rail_range_max (two lookups)."""
+def rail_cells_over(cm: ti.template(), p: ti.i32, k: ti.i32, q_lo: ti.f64, q_hi: ti.f64):
+    """The rail cells j0 .. j1 of q_lo and q_hi, every cell between and one more on each side
+    (rounding of the cell index), as the two sparse-table entries that cover them
+    (types.rail_range_max): (level, j0, j1 - 2^level + 1)."""
     q0 = cm.grid[p, k, GRID_Q0]
     inv_dq = 1.0 / cm.grid[p, k, GRID_DQ]
     j_last = cm.grid[p, k, GRID_N] - 2.0
@@ -613,7 +615,62 @@ def rail_max_over(cm: ti.template(), p: ti.i32, k: ti.i32, q_lo: ti.f64, q_hi: t
     lv = 0
     while (2 << lv) <= length:
         lv += 1
-    return ti.max(cm.rail_max[p, k, lv, j0], cm.rail_max[p, k, lv, j1 - (1 << lv) + 1])
+    return lv, j0, j1 - (1 << lv) + 1
+
+
+@ti.func
+def rail_max_over(cm: ti.template(), p: ti.i32, k: ti.i32, q_lo: ti.f64, q_hi: ti.f64) -> ti.f64:
+    """Upper bound of the interpolated rail's height (rail_z) at every q in [q_lo, q_hi] (the
+    highest point of the cells of :func:`rail_cells_over`; two lookups)."""
+    lv, ja, jb = rail_cells_over(cm, p, k, q_lo, q_hi)
+    return ti.max(cm.rail_max[p, k, 0, lv, ja], cm.rail_max[p, k, 0, lv, jb])
+
+
+@ti.func
+def block_gap_bound(cm: ti.template(), w: ti.template(), axle: ti.template(), beta: ti.i32, q_lo: ti.f64, q_hi: ti.f64) -> ti.f64:
+    """A lower bound of the gap zc0 + pz - z_rail(q) (undisplaced, unrolled rail) of every point of
+    block ``beta``'s extended segment with a rail below, tighter than zc0 + pz_lo - z_max where the
+    wheel runs nearly parallel to the rail; -BIG where it does not apply. [q_lo, q_hi]: the
+    segment's q range (:func:`block_bound`).
+
+    With the segment's chord slope c and D = R - c eta in [D_lo, D_hi] (types.point_blocks), b_f =
+    1 / sqrt(s2), D0 = ly + c b_f lz > 0 and alpha' = (lz - c b_f ly) / D0 (alpha = sign alpha', the
+    slope of the rolled chord in (q, z)): pz - alpha q = A a0 - B b0 - alpha' y with A = lz - alpha'
+    ly = c b_f B, B = ly + alpha' lz = s2 / D0 > 0. With a0 = eta - delta, |delta| = |R t u / s2| <=
+    r1 tm u / s2 = da, and b0 = R g, 0 <= g = sqrt(s2 - t^2 u) / s2 <= b_f: A a0 - B b0 = B (-b_f
+    D - c b_f delta + R (b_f - g)) >= -B b_f (D_hi + |c| da). The rail's G(q) = z_rail(q) - alpha q
+    is at most G(q_m) + h max(s_max - alpha, alpha - s_min) over the range (mean value theorem: the
+    Hermite rail is C1), q_m its midpoint clamped to the table, h the larger distance from q_m to
+    an end, s_min, s_max the extreme rail slopes over its cells (types.rail_cell_slopes). So the gap
+    zc0 + (pz - alpha q) - G(q) is at least zc0 - B b_f (D_hi + |c| da) - alpha' y - G(q_m) - h
+    max(...), less BLOCK_MARGIN."""
+    p = w.p
+    k = w.k
+    ly = axle[1]
+    lz = axle[2]
+    u = axle[3]
+    inv_s2 = axle[4]
+    b_f = ti.sqrt(inv_s2)
+    c = cm.blocks[p, k, beta, BLOCK_CHORD]
+    d0 = ly + c * b_f * lz
+    bound = -BIG
+    if d0 > 0.5:
+        al = (lz - c * b_f * ly) / d0
+        bb = (1.0 / inv_s2) / d0
+        da = cm.blocks[p, k, beta, BLOCK_R_HI] * cm.blocks[p, k, beta, BLOCK_TAND] * u * inv_s2
+        f_lo = -bb * b_f * (cm.blocks[p, k, beta, BLOCK_DEV_HI] + ti.abs(c) * da) - al * w.y
+        alpha = al * side_sign(k)
+        q0 = cm.grid[p, k, GRID_Q0]
+        q_end = q0 + cm.grid[p, k, GRID_DQ] * (cm.grid[p, k, GRID_N] - 1.0)
+        q_m = ti.min(ti.max(0.5 * (q_lo + q_hi), q0), q_end)
+        h = ti.max(q_hi - q_m, q_m - q_lo)
+        z_m, inside = rail_z(cm, p, k, q_m)
+        lv, ja, jb = rail_cells_over(cm, p, k, q_lo, q_hi)
+        s_max = ti.max(cm.rail_max[p, k, 1, lv, ja], cm.rail_max[p, k, 1, lv, jb])
+        s_min = -ti.max(cm.rail_max[p, k, 2, lv, ja], cm.rail_max[p, k, 2, lv, jb])
+        dev = ti.max(ti.max(s_max - alpha, alpha - s_min), 0.0)
+        bound = w.zc0 + f_lo - (z_m - alpha * q_m + dev * h) - BLOCK_MARGIN
+    return bound
 
 
 @ti.func
@@ -992,8 +1049,10 @@ def candidate_span(cm: ti.template(), w: ti.template(), axle: ti.template(), dmi
     the pass enters, :func:`block_bound` bounds every point of its extended segment (its points,
     two more on each side, and every point interpolated between two of them): pz >= pz_lo and q in
     [q_lo, q_hi], so (a point with a rail below) g - dmin >= B = zc0 + pz_lo - zmax - dmin, zmax
-    >= the rail's height over that q range (z_top = GRID_ZMAX, else :func:`rail_max_over`). A
-    block with B > ``thresh`` + BLOCK_MARGIN is skipped: its points enter the pass as points with
+    >= the rail's height over that q range (z_top = GRID_ZMAX, else :func:`rail_max_over`), or B =
+    :func:`block_gap_bound` - dmin (the wheel's deviation from its chord against the rail's from a
+    line of the rolled chord's slope: tight where both run nearly parallel). A block with B >
+    ``thresh`` + BLOCK_MARGIN is skipped: its points enter the pass as points with
     no rail below (gap BIG: no trace, no lookup). Against the pass that looks every point up (O),
     this pass (N) differs only at skipped points and their neighbours:
 
@@ -1058,6 +1117,8 @@ def candidate_span(cm: ti.template(), w: ti.template(), axle: ti.template(), dmi
                 if blk_lb - z_top > thresh + BLOCK_MARGIN:
                     blk_skip = 1
                 elif blk_lb - rail_max_over(cm, p, k, blk_qlo, blk_qhi) > thresh + BLOCK_MARGIN:
+                    blk_skip = 1
+                elif block_gap_bound(cm, w, axle, beta, blk_qlo, blk_qhi) - dmin > thresh + BLOCK_MARGIN:
                     blk_skip = 1
             if blk_skip == 0:
                 px, py, pz, ok = tracing_point(cm.wheel[p, k, s, WHEEL_ETA], cm.wheel[p, k, s, WHEEL_R], cm.wheel[p, k, s, WHEEL_TAND], axle)
