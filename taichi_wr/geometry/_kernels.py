@@ -685,11 +685,90 @@ def table_coordinate(cm: ti.template(), w: ti.template(), axle: ti.template(), i
 
 
 @ti.func
+def first_above(cm: ti.template(), w: ti.template(), axle: ti.template(), dy: ti.f64, direction: ti.f64, bound: ti.f64, strict: ti.i32) -> ti.i32:
+    """The first wheel point i (n if none) whose h(i) = direction * table_coordinate(i, dy) is >=
+    bound (strict = 0) or > bound (strict = 1), for h increasing along the points
+    (table_range_displaced; dy: the rail's lateral displacement [m]).
+
+    A guess first: the same search on the cheap approximation py ~ ly eta + lz R of the tracing
+    point (no square root, no yaw terms); then from the guess g, steps of 1, 2, 4, ... toward the
+    answer until the predicate changes, and a bisection of the last step. For an increasing h the
+    predicate is false below the answer and true from it on, so any such search returns the same
+    index as a bisection of 0..n; the guess only decides how many tracings it takes (a few)."""
+    p = w.p
+    k = w.k
+    n = cm.wheel.shape[2]
+    sign = side_sign(k)
+    q0 = cm.grid[p, k, GRID_Q0]
+    inv_dq = 1.0 / cm.grid[p, k, GRID_DQ]
+    ly = axle[1]
+    lz = axle[2]
+    lo = 0
+    hi = n
+    while lo < hi:
+        mid = (lo + hi) // 2
+        h = direction * ((sign * (w.y + ly * cm.wheel[p, k, mid, WHEEL_ETA] + lz * cm.wheel[p, k, mid, WHEEL_R] - dy) - q0) * inv_dq)
+        if h > bound or (strict == 0 and h >= bound):
+            hi = mid
+        else:
+            lo = mid + 1
+    g = lo
+    # the exact predicate, from the guess: P(g) true (or g = n) -> search down, else up
+    above = 1
+    if g < n:
+        hg = direction * table_coordinate(cm, w, axle, g, dy)
+        above = ti.cast(hg > bound or (strict == 0 and hg >= bound), ti.i32)
+    lo = g
+    hi = g
+    step = 1
+    if above == 1:
+        # P(hi) true (hi = n counts as true); find lo < hi with P(lo) false, or lo = -1
+        searching = 1
+        while searching == 1:
+            lo = hi - step
+            if lo < 0:
+                lo = -1
+                searching = 0
+            else:
+                hl = direction * table_coordinate(cm, w, axle, lo, dy)
+                if hl > bound or (strict == 0 and hl >= bound):
+                    hi = lo
+                    step *= 2
+                else:
+                    searching = 0
+    else:
+        # P(lo) false; find hi > lo with P(hi) true, or hi = n
+        searching = 1
+        while searching == 1:
+            hi = lo + step
+            if hi >= n:
+                hi = n
+                searching = 0
+            else:
+                hh = direction * table_coordinate(cm, w, axle, hi, dy)
+                if hh > bound or (strict == 0 and hh >= bound):
+                    searching = 0
+                else:
+                    lo = hi
+                    step *= 2
+    # the answer is in (lo, hi]: P(lo) false (or lo = -1), P(hi) true (or hi = n)
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        hm = direction * table_coordinate(cm, w, axle, mid, dy)
+        if hm > bound or (strict == 0 and hm >= bound):
+            hi = mid
+        else:
+            lo = mid
+    return hi
+
+
+@ti.func
 def table_range(cm: ti.template(), w: ti.template(), axle: ti.template()):
     """(first, last) wheel point whose tracing point lies over the rail table (an undisplaced,
-    unrolled rail); every point outside has gap BIG. By bisection where the tracing points'
+    unrolled rail); every point outside has gap BIG. Found by searching where the tracing points'
     lateral order is known (types.trace_monotonicity: |roll| <= MONOTONE_ROLL_LIMIT, |yaw| <=
-    BOUND_MONO_YAW), else (0, n - 1). first > last when no point lies over the table."""
+    BOUND_MONO_YAW; :func:`first_above`), else (0, n - 1). first > last when no point lies over the
+    table."""
     return table_range_displaced(cm, w, axle, 0.0, 0.0)
 
 
@@ -714,24 +793,8 @@ def table_range_displaced(cm: ti.template(), w: ti.template(), axle: ti.template
             a = -s_hi - widen
             b = widen
         # first i with h(i) >= a, and first i with h(i) > b (minus one).
-        lo = 0
-        hi = n
-        while lo < hi:
-            mid = (lo + hi) // 2
-            if direction * table_coordinate(cm, w, axle, mid, dy) >= a:
-                hi = mid
-            else:
-                lo = mid + 1
-        first = lo
-        lo = first
-        hi = n
-        while lo < hi:
-            mid = (lo + hi) // 2
-            if direction * table_coordinate(cm, w, axle, mid, dy) > b:
-                hi = mid
-            else:
-                lo = mid + 1
-        last = lo - 1
+        first = first_above(cm, w, axle, dy, direction, a, 0)
+        last = first_above(cm, w, axle, dy, direction, b, 1) - 1
     return first, last
 
 
