@@ -562,26 +562,38 @@ BLOCK_MARGIN = 1.0e-9
 
 
 @ti.func
-def block_bound(cm: ti.template(), w: ti.template(), axle: ti.template(), beta: ti.i32):
+def block_pz_lo(cm: ti.template(), w: ti.template(), axle: ti.template(), beta: ti.i32, b_f: ti.f64) -> ti.f64:
+    """pz_lo of :func:`block_bound` alone (b_f = sqrt(axle[4]) = 1 / sqrt(s2))."""
+    p = w.p
+    k = w.k
+    da = cm.blocks[p, k, beta, BLOCK_R_HI] * cm.blocks[p, k, beta, BLOCK_TAND] * axle[3] * axle[4]
+    lz = axle[2]
+    return (ti.min(lz * (cm.blocks[p, k, beta, BLOCK_ETA_LO] - da), lz * (cm.blocks[p, k, beta, BLOCK_ETA_HI] + da))
+            - axle[1] * cm.blocks[p, k, beta, BLOCK_R_HI] * b_f - BLOCK_MARGIN)
+
+
+@ti.func
+def block_bound(cm: ti.template(), w: ti.template(), axle: ti.template(), beta: ti.i32, b_f: ti.f64):
     """Bounds of the tracing points (eq 4-5) of block ``beta`` of wheel points at the pose of ``w``:
     (pz_lo, q_lo, q_hi): every point of the block's extended segment (types.point_blocks: points
     beta M - 2 .. beta M + M + 1 and every point interpolated between two of them) has pz >= pz_lo
     and its tracing point's table coordinate q (undisplaced rail) in [q_lo, q_hi] (or no rail below).
+    b_f = sqrt(axle[4]) = 1 / sqrt(s2), computed once per pass.
 
     Interval arithmetic on tracing_point's own expressions, with eta in [e0, e1], R in [r0, r1]
     (R > 0) and |tan delta| <= tm from the block's row, u = lx^2 >= 0, s2 = ly^2 + lz^2, ly > 0:
     a0 = eta - R t u / s2 in [e0 - r1 tm u / s2, e1 + r1 tm u / s2]; b0 = R sqrt(s2 - t^2 u) / s2 in
-    [r0 sqrt(max(s2 - tm^2 u, 0)) / s2, r1 sqrt(s2) / s2] (a point with s2 - t^2 u < 0 has no
-    tracing point: gap BIG); pz = lz a0 - ly b0 >= min(lz a0_lo, lz a0_hi) - ly b0_hi; py = ly a0 +
-    lz b0 within [ly a0_lo + min(lz b0), ly a0_hi + max(lz b0)], q = sign (y + py). pz_lo is lowered
-    by BLOCK_MARGIN and the q range widened by it (rounding)."""
+    [r0 x / (s2 sqrt(s2)), r1 / sqrt(s2)] with x = max(s2 - tm^2 u, 0) (sqrt(x) >= x / sqrt(s2) for
+    x <= s2; a point with s2 - t^2 u < 0 has no tracing point: gap BIG); pz = lz a0 - ly b0 >=
+    min(lz a0_lo, lz a0_hi) - ly b0_hi; py = ly a0 + lz b0 within [ly a0_lo + min(lz b0), ly a0_hi
+    + max(lz b0)], q = sign (y + py). pz_lo is lowered by BLOCK_MARGIN and the q range widened by it
+    (rounding)."""
     p = w.p
     k = w.k
     ly = axle[1]
     lz = axle[2]
     u = axle[3]
     inv_s2 = axle[4]
-    s2 = 1.0 / inv_s2
     e0 = cm.blocks[p, k, beta, BLOCK_ETA_LO]
     e1 = cm.blocks[p, k, beta, BLOCK_ETA_HI]
     r0 = cm.blocks[p, k, beta, BLOCK_R_LO]
@@ -590,8 +602,8 @@ def block_bound(cm: ti.template(), w: ti.template(), axle: ti.template(), beta: 
     da = r1 * tm * u * inv_s2
     a_lo = e0 - da
     a_hi = e1 + da
-    b_lo = r0 * ti.sqrt(ti.max(s2 - tm * tm * u, 0.0)) * inv_s2
-    b_hi = r1 * ti.sqrt(s2) * inv_s2
+    b_lo = r0 * ti.max(1.0 / inv_s2 - tm * tm * u, 0.0) * inv_s2 * b_f
+    b_hi = r1 * b_f
     pz_lo = ti.min(lz * a_lo, lz * a_hi) - ly * b_hi - BLOCK_MARGIN
     py_lo = ly * a_lo + ti.min(lz * b_lo, lz * b_hi) - BLOCK_MARGIN
     py_hi = ly * a_hi + ti.max(lz * b_lo, lz * b_hi) + BLOCK_MARGIN
@@ -627,7 +639,7 @@ def rail_max_over(cm: ti.template(), p: ti.i32, k: ti.i32, q_lo: ti.f64, q_hi: t
 
 
 @ti.func
-def block_gap_bound(cm: ti.template(), w: ti.template(), axle: ti.template(), beta: ti.i32, q_lo: ti.f64, q_hi: ti.f64) -> ti.f64:
+def block_gap_bound(cm: ti.template(), w: ti.template(), axle: ti.template(), beta: ti.i32, b_f: ti.f64, q_lo: ti.f64, q_hi: ti.f64) -> ti.f64:
     """A lower bound of the gap zc0 + pz - z_rail(q) (undisplaced, unrolled rail) of every point of
     block ``beta``'s extended segment with a rail below, tighter than zc0 + pz_lo - z_max where the
     wheel runs nearly parallel to the rail; -BIG where it does not apply. [q_lo, q_hi]: the
@@ -650,7 +662,6 @@ def block_gap_bound(cm: ti.template(), w: ti.template(), axle: ti.template(), be
     lz = axle[2]
     u = axle[3]
     inv_s2 = axle[4]
-    b_f = ti.sqrt(inv_s2)
     c = cm.blocks[p, k, beta, BLOCK_CHORD]
     d0 = ly + c * b_f * lz
     bound = -BIG
@@ -809,7 +820,7 @@ def side_minimum_range(cm: ti.template(), w: ti.template(), axle: ti.template(),
     window has a rail below it (3): the caller then widens the window or searches every point. ``restrict`` = 1: a search
     of every point skips the points that are not over the rail table (:func:`table_range`; their
     gap is BIG), which gives the same minimum, and steps over every block of points (types.point_blocks)
-    whose bound pz_lo (:func:`block_bound`) has zc0 + pz_lo - z_top >= best (the best gap so far)
+    whose bound pz_lo (:func:`block_bound`, :func:`block_pz_lo`) has zc0 + pz_lo - z_top >= best (the best gap so far)
     when the pass reaches it: the pruning test zc0 + pz_i - z_top < best then fails for each of
     its points (pz_i >= pz_lo + BLOCK_MARGIN, floating-point addition being monotone), so each of
     them has g_i = BIG, changes neither best nor, having no finite stencil, the lowest-parabola
@@ -843,6 +854,7 @@ def side_minimum_range(cm: ti.template(), w: ti.template(), axle: ti.template(),
     r_g = BIG
     r_q = 0.0
     m_blk = ti.cast(cm.blocks[p, k, 0, BLOCK_SIZE], ti.i32)
+    b_f = ti.sqrt(axle[4])
     blk_hi = -1
     i = i_start
     while i <= i_end:
@@ -853,8 +865,7 @@ def side_minimum_range(cm: ti.template(), w: ti.template(), axle: ti.template(),
             beta = i // m_blk
             blk_hi = beta * m_blk + m_blk - 1
             if best < BIG:
-                pz_lo, blk_qlo, blk_qhi = block_bound(cm, w, axle, beta)
-                if zc + pz_lo - z_top >= best:
+                if zc + block_pz_lo(cm, w, axle, beta, b_f) - z_top >= best:
                     skip_to = ti.min(blk_hi, i_end)
         if skip_to >= 0:
             # what the points i..skip_to do to the registers: g_i = BIG, no stencil minimum
@@ -1163,6 +1174,7 @@ def candidate_span(cm: ti.template(), w: ti.template(), axle: ti.template(), dmi
     g_prev2 = BIG
     g_prev = BIG
     m_blk = ti.cast(cm.blocks[p, k, 0, BLOCK_SIZE], ti.i32)
+    b_f = ti.sqrt(axle[4])
     blk_hi = -1
     blk_skip = 0
     # Step s gives the gap of point s and tests point s - 1.
@@ -1174,14 +1186,14 @@ def candidate_span(cm: ti.template(), w: ti.template(), axle: ti.template(), dmi
             if s > blk_hi:
                 beta = s // m_blk
                 blk_hi = beta * m_blk + m_blk - 1
-                pz_lo, blk_qlo, blk_qhi = block_bound(cm, w, axle, beta)
+                pz_lo, blk_qlo, blk_qhi = block_bound(cm, w, axle, beta, b_f)
                 blk_skip = 0
                 blk_lb = zc + pz_lo - dmin
                 if blk_lb - z_top > thresh + BLOCK_MARGIN:
                     blk_skip = 1
                 elif blk_lb - rail_max_over(cm, p, k, blk_qlo, blk_qhi) > thresh + BLOCK_MARGIN:
                     blk_skip = 1
-                elif block_gap_bound(cm, w, axle, beta, blk_qlo, blk_qhi) - dmin > thresh + BLOCK_MARGIN:
+                elif block_gap_bound(cm, w, axle, beta, b_f, blk_qlo, blk_qhi) - dmin > thresh + BLOCK_MARGIN:
                     blk_skip = 1
             if blk_skip == 0:
                 px, py, pz, ok = tracing_point(cm.wheel[p, k, s, WHEEL_ETA], cm.wheel[p, k, s, WHEEL_R], cm.wheel[p, k, s, WHEEL_TAND], axle)
