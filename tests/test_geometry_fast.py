@@ -143,3 +143,56 @@ def test_csv_writer_gives_the_bytes_of_the_row_writer(manchester_300, tmp_path):
     assert np.any(res.n_contacts > 1) and np.any(res.status == STATUS_NO_CONTACT)
     path = res.write_csv(tmp_path / "out.csv")
     assert path.read_bytes().decode() == _dictwriter_bytes(res)
+
+
+@pytest.mark.parametrize("case", ["manchester_300", "worn"])
+def test_block_tables_bound_the_points_they_stand_for(case, manchester_300):
+    """The block skipping's tables (types.point_blocks, rail_range_max): every point of a block's
+    extended segment, interpolated ones included (eta, tan delta linear, R Hermite as
+    hermite_radius), lies within its row's ranges; the sparse tables give the largest cell value
+    over any cell range, and the cell values bound the rail's cubics and their slopes."""
+    from taichi_wr.layout import GRID_DQ, GRID_N, RAIL_C2, RAIL_C3, RAIL_DZDQ, RAIL_Z
+    from taichi_wr.types import (BLOCK_CHORD, BLOCK_DEV_HI, BLOCK_DEV_LO, BLOCK_ETA_HI, BLOCK_ETA_LO, BLOCK_R_HI,
+                                 BLOCK_R_LO, BLOCK_SIZE, BLOCK_TAND, point_blocks, rail_cell_max, rail_cell_slopes,
+                                 rail_range_max)
+
+    model = manchester_300 if case == "manchester_300" else worn_model()
+    blocks = point_blocks(model)
+    s = np.linspace(0.0, 1.0, 65)[:, None]
+    for k in range(2):
+        w = model.wheel[0, k]
+        eta, r, t = w[:, WHEEL_ETA], w[:, WHEEL_R], w[:, WHEEL_TAND]
+        n = len(eta)
+        m = int(blocks[0, k, 0, BLOCK_SIZE])
+        d = eta[1:] - eta[:-1]
+        h_eta = (1 - s) * eta[:-1] + s * eta[1:]
+        h_t = (1 - s) * t[:-1] + s * t[1:]
+        h_r = ((2 * s**3 - 3 * s**2 + 1) * r[:-1] + (s**3 - 2 * s**2 + s) * d * t[:-1]
+               + (3 * s**2 - 2 * s**3) * r[1:] + (s**3 - s**2) * d * t[1:])
+        for b in range(blocks.shape[2]):
+            row = blocks[0, k, b]
+            a, e = max(b * m - 2, 0), min(b * m + m + 1, n - 1)
+            pe, pr, pt = h_eta[:, a:e].ravel(), h_r[:, a:e].ravel(), h_t[:, a:e].ravel()
+            assert row[BLOCK_ETA_LO] <= pe.min() + 1e-15 and pe.max() <= row[BLOCK_ETA_HI] + 1e-15
+            assert row[BLOCK_R_LO] <= pr.min() and pr.max() <= row[BLOCK_R_HI]
+            assert np.abs(pt).max() <= row[BLOCK_TAND] + 1e-15
+            dev = pr - row[BLOCK_CHORD] * pe
+            assert row[BLOCK_DEV_LO] <= dev.min() and dev.max() <= row[BLOCK_DEV_HI]
+    cell, slopes, table = rail_cell_max(model), rail_cell_slopes(model), rail_range_max(model)
+    rng = np.random.default_rng(3)
+    for k in range(2):
+        nv = int(model.rail_grid[0, k, GRID_N])
+        c = model.rail[0, k, : nv - 1]
+        dq = model.rail_grid[0, k, GRID_DQ]
+        b_ = c[:, RAIL_DZDQ] * dq
+        z = c[:, RAIL_Z] + s * (b_ + s * (c[:, RAIL_C2] + s * c[:, RAIL_C3]))
+        dz = (b_ + s * (2 * c[:, RAIL_C2] + 3 * s * c[:, RAIL_C3])) / dq
+        assert np.all(z <= cell[0, k, : nv - 1])
+        assert np.all(dz <= slopes[0, k, 0, : nv - 1]) and np.all(-dz <= slopes[0, k, 1, : nv - 1])
+        values = np.concatenate([cell[0, k][None], slopes[0, k]])
+        for _ in range(300):
+            j0 = int(rng.integers(0, nv - 1))
+            j1 = int(rng.integers(j0, nv - 1))
+            lv = int(np.floor(np.log2(j1 - j0 + 1)))
+            got = np.maximum(table[0, k, :, lv, j0], table[0, k, :, lv, j1 - (1 << lv) + 1])
+            np.testing.assert_array_equal(got, values[:, j0 : j1 + 1].max(axis=1))
