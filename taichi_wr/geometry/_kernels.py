@@ -631,19 +631,18 @@ def rail_cells_over(cm: ti.template(), p: ti.i32, k: ti.i32, q_lo: ti.f64, q_hi:
 
 
 @ti.func
-def rail_max_over(cm: ti.template(), p: ti.i32, k: ti.i32, q_lo: ti.f64, q_hi: ti.f64) -> ti.f64:
-    """Upper bound of the interpolated rail's height (rail_z) at every q in [q_lo, q_hi] (the
-    highest point of the cells of :func:`rail_cells_over`; two lookups)."""
-    lv, ja, jb = rail_cells_over(cm, p, k, q_lo, q_hi)
+def rail_max_over(cm: ti.template(), p: ti.i32, k: ti.i32, lv: ti.i32, ja: ti.i32, jb: ti.i32) -> ti.f64:
+    """Upper bound of the interpolated rail's height (rail_z) at every q of a range whose cells are
+    (lv, ja, jb) = :func:`rail_cells_over` (the highest point of those cells; two lookups)."""
     return ti.max(cm.rail_max[p, k, 0, lv, ja], cm.rail_max[p, k, 0, lv, jb])
 
 
 @ti.func
-def block_gap_bound(cm: ti.template(), w: ti.template(), axle: ti.template(), beta: ti.i32, b_f: ti.f64, q_lo: ti.f64, q_hi: ti.f64) -> ti.f64:
+def block_gap_bound(cm: ti.template(), w: ti.template(), axle: ti.template(), beta: ti.i32, b_f: ti.f64, q_lo: ti.f64, q_hi: ti.f64, cells: ti.template()) -> ti.f64:
     """A lower bound of the gap zc0 + pz - z_rail(q) (undisplaced, unrolled rail) of every point of
     block ``beta``'s extended segment with a rail below, tighter than zc0 + pz_lo - z_max where the
     wheel runs nearly parallel to the rail; -BIG where it does not apply. [q_lo, q_hi]: the
-    segment's q range (:func:`block_bound`).
+    segment's q range (:func:`block_bound`), ``cells`` its :func:`rail_cells_over` (lv, ja, jb).
 
     With the segment's chord slope c and D = R - c eta in [D_lo, D_hi] (types.point_blocks), b_f =
     1 / sqrt(s2), D0 = ly + c b_f lz > 0 and alpha' = (lz - c b_f ly) / D0 (alpha = sign alpha', the
@@ -666,8 +665,9 @@ def block_gap_bound(cm: ti.template(), w: ti.template(), axle: ti.template(), be
     d0 = ly + c * b_f * lz
     bound = -BIG
     if d0 > 0.5:
-        al = (lz - c * b_f * ly) / d0
-        bb = (1.0 / inv_s2) / d0
+        inv_d0 = 1.0 / d0
+        al = (lz - c * b_f * ly) * inv_d0
+        bb = (1.0 / inv_s2) * inv_d0
         da = cm.blocks[p, k, beta, BLOCK_R_HI] * cm.blocks[p, k, beta, BLOCK_TAND] * u * inv_s2
         f_lo = -bb * b_f * (cm.blocks[p, k, beta, BLOCK_DEV_HI] + ti.abs(c) * da) - al * w.y
         alpha = al * side_sign(k)
@@ -676,7 +676,9 @@ def block_gap_bound(cm: ti.template(), w: ti.template(), axle: ti.template(), be
         q_m = ti.min(ti.max(0.5 * (q_lo + q_hi), q0), q_end)
         h = ti.max(q_hi - q_m, q_m - q_lo)
         z_m, inside = rail_z(cm, p, k, q_m)
-        lv, ja, jb = rail_cells_over(cm, p, k, q_lo, q_hi)
+        lv = cells[0]
+        ja = cells[1]
+        jb = cells[2]
         s_max = ti.max(cm.rail_max[p, k, 1, lv, ja], cm.rail_max[p, k, 1, lv, jb])
         s_min = -ti.max(cm.rail_max[p, k, 2, lv, ja], cm.rail_max[p, k, 2, lv, jb])
         dev = ti.max(ti.max(s_max - alpha, alpha - s_min), 0.0)
@@ -1191,10 +1193,13 @@ def candidate_span(cm: ti.template(), w: ti.template(), axle: ti.template(), dmi
                 blk_lb = zc + pz_lo - dmin
                 if blk_lb - z_top > thresh + BLOCK_MARGIN:
                     blk_skip = 1
-                elif blk_lb - rail_max_over(cm, p, k, blk_qlo, blk_qhi) > thresh + BLOCK_MARGIN:
-                    blk_skip = 1
-                elif block_gap_bound(cm, w, axle, beta, b_f, blk_qlo, blk_qhi) - dmin > thresh + BLOCK_MARGIN:
-                    blk_skip = 1
+                else:
+                    lv, ja, jb = rail_cells_over(cm, p, k, blk_qlo, blk_qhi)
+                    if blk_lb - rail_max_over(cm, p, k, lv, ja, jb) > thresh + BLOCK_MARGIN:
+                        blk_skip = 1
+                    elif (block_gap_bound(cm, w, axle, beta, b_f, blk_qlo, blk_qhi, ti.Vector([lv, ja, jb])) - dmin
+                          > thresh + BLOCK_MARGIN):
+                        blk_skip = 1
             if blk_skip == 0:
                 px, py, pz, ok = tracing_point(cm.wheel[p, k, s, WHEEL_ETA], cm.wheel[p, k, s, WHEEL_R], cm.wheel[p, k, s, WHEEL_TAND], axle)
                 q = sign * (y + py - 0.0)
