@@ -50,6 +50,14 @@ from taichi_wr.layout import (
 )
 from taichi_wr.types import (
     BIG,
+    BLOCK_CHORD,
+    BLOCK_DEV_HI,
+    BLOCK_ETA_HI,
+    BLOCK_ETA_LO,
+    BLOCK_R_HI,
+    BLOCK_R_LO,
+    BLOCK_SIZE,
+    BLOCK_TAND,
     MONOTONE_ROLL_LIMIT,
     WINDOW_LATERAL_REACH,
     WINDOW_ROLL_LIMIT,
@@ -94,7 +102,9 @@ STATUS_NO_CONTACT = int(Status.NO_CONTACT)
 _NDF = ti.types.ndarray(dtype=ti.f64)
 
 #: The device-resident contact model (types.DeviceContactModel.pack): wheel (P, 2, n, 6), rail
-#: (P, 2, nt, 5), grid (P, 2, 6), Hertz table (N_h, 3), Kalker table (2, 4, 10, 3).
+#: (P, 2, nt, 5), grid (P, 2, 6), Hertz table (N_h, 3), Kalker table (2, 4, 10, 3); the bounds of
+#: the windows and the static search (types.window_bounds, window_slope_near,
+#: window_yaw_sensitivity, point_blocks, rail_range_max).
 ContactTables = ti.types.argpack(
     wheel=ti.types.ndarray(dtype=ti.f64, ndim=4),
     rail=ti.types.ndarray(dtype=ti.f64, ndim=4),
@@ -104,6 +114,8 @@ ContactTables = ti.types.argpack(
     bounds=ti.types.ndarray(dtype=ti.f64, ndim=3),
     slope_near=ti.types.ndarray(dtype=ti.f64, ndim=3),
     yaw_sens=ti.types.ndarray(dtype=ti.f64, ndim=3),
+    blocks=ti.types.ndarray(dtype=ti.f64, ndim=4),
+    rail_max=ti.types.ndarray(dtype=ti.f64, ndim=5),
 )
 
 #: Scratch of the at-pose contact search: the contact-window state (B, 2, WIN_NCOL) and the gap
@@ -303,6 +315,15 @@ def rail_frame(cm: ti.template(), p: ti.i32, k: ti.i32, dy: ti.f64, dz: ti.f64, 
         reach = ti.max(ti.abs(q0 - pq), ti.abs(q1 - pq))
         top = pz + ti.abs(s) * reach + c * (zmax - pz) + ROLLED_PRUNING_MARGIN
     return RailFrame(dy=dy, dz=dz, roll=roll, c=c, s=s, pq=pq, pz=pz, top=top, rolled=rolled)
+
+
+@ti.func
+def unrolled_frame(cm: ti.template(), p: ti.i32, k: ti.i32):
+    """rail_frame(cm, p, k, 0, 0, 0) without its trigonometry: the undisplaced, unrolled rail of the
+    static search (c = 1, s = 0, top = GRID_ZMAX; rail_frame's s = sin(+-0) differs only in the
+    sign of zero, which no unrolled formula reads)."""
+    return RailFrame(dy=0.0, dz=0.0, roll=0.0, c=1.0, s=0.0, pq=cm.grid[p, k, GRID_PIVOT_Q], pz=cm.grid[p, k, GRID_PIVOT_Z],
+                     top=cm.grid[p, k, GRID_ZMAX], rolled=0)
 
 
 @ti.func
@@ -534,6 +555,137 @@ def side_minimum(cm: ti.template(), w: ti.template(), rf: ti.template()):
     return dmin, best_i, t
 
 
+#: Margin [m] of the block bounds (block_bound, rail_max_over): the tracing points and gaps they
+#: bound are computed with rounding errors of some 1e-16 m; a skipped block's bound clears its
+#: threshold by this much.
+BLOCK_MARGIN = 1.0e-9
+
+
+@ti.func
+def block_pz_lo(cm: ti.template(), w: ti.template(), axle: ti.template(), beta: ti.i32, b_f: ti.f64) -> ti.f64:
+    """pz_lo of :func:`block_bound` alone (b_f = sqrt(axle[4]) = 1 / sqrt(s2))."""
+    p = w.p
+    k = w.k
+    da = cm.blocks[p, k, beta, BLOCK_R_HI] * cm.blocks[p, k, beta, BLOCK_TAND] * axle[3] * axle[4]
+    lz = axle[2]
+    return (ti.min(lz * (cm.blocks[p, k, beta, BLOCK_ETA_LO] - da), lz * (cm.blocks[p, k, beta, BLOCK_ETA_HI] + da))
+            - axle[1] * cm.blocks[p, k, beta, BLOCK_R_HI] * b_f - BLOCK_MARGIN)
+
+
+@ti.func
+def block_bound(cm: ti.template(), w: ti.template(), axle: ti.template(), beta: ti.i32, b_f: ti.f64):
+    """Bounds of the tracing points (eq 4-5) of block ``beta`` of wheel points at the pose of ``w``:
+    (pz_lo, q_lo, q_hi): every point of the block's extended segment (types.point_blocks: points
+    beta M - 2 .. beta M + M + 1 and every point interpolated between two of them) has pz >= pz_lo
+    and its tracing point's table coordinate q (undisplaced rail) in [q_lo, q_hi] (or no rail below).
+    b_f = sqrt(axle[4]) = 1 / sqrt(s2), computed once per pass.
+
+    Interval arithmetic on tracing_point's own expressions, with eta in [e0, e1], R in [r0, r1]
+    (R > 0) and |tan delta| <= tm from the block's row, u = lx^2 >= 0, s2 = ly^2 + lz^2, ly > 0:
+    a0 = eta - R t u / s2 in [e0 - r1 tm u / s2, e1 + r1 tm u / s2]; b0 = R sqrt(s2 - t^2 u) / s2 in
+    [r0 x / (s2 sqrt(s2)), r1 / sqrt(s2)] with x = max(s2 - tm^2 u, 0) (sqrt(x) >= x / sqrt(s2) for
+    x <= s2; a point with s2 - t^2 u < 0 has no tracing point: gap BIG); pz = lz a0 - ly b0 >=
+    min(lz a0_lo, lz a0_hi) - ly b0_hi; py = ly a0 + lz b0 within [ly a0_lo + min(lz b0), ly a0_hi
+    + max(lz b0)], q = sign (y + py). pz_lo is lowered by BLOCK_MARGIN and the q range widened by it
+    (rounding)."""
+    p = w.p
+    k = w.k
+    ly = axle[1]
+    lz = axle[2]
+    u = axle[3]
+    inv_s2 = axle[4]
+    e0 = cm.blocks[p, k, beta, BLOCK_ETA_LO]
+    e1 = cm.blocks[p, k, beta, BLOCK_ETA_HI]
+    r0 = cm.blocks[p, k, beta, BLOCK_R_LO]
+    r1 = cm.blocks[p, k, beta, BLOCK_R_HI]
+    tm = cm.blocks[p, k, beta, BLOCK_TAND]
+    da = r1 * tm * u * inv_s2
+    a_lo = e0 - da
+    a_hi = e1 + da
+    b_lo = r0 * ti.max(1.0 / inv_s2 - tm * tm * u, 0.0) * inv_s2 * b_f
+    b_hi = r1 * b_f
+    pz_lo = ti.min(lz * a_lo, lz * a_hi) - ly * b_hi - BLOCK_MARGIN
+    py_lo = ly * a_lo + ti.min(lz * b_lo, lz * b_hi) - BLOCK_MARGIN
+    py_hi = ly * a_hi + ti.max(lz * b_lo, lz * b_hi) + BLOCK_MARGIN
+    sign = side_sign(k)
+    q1 = sign * (w.y + py_lo)
+    q2 = sign * (w.y + py_hi)
+    return pz_lo, ti.min(q1, q2), ti.max(q1, q2)
+
+
+@ti.func
+def rail_cells_over(cm: ti.template(), p: ti.i32, k: ti.i32, q_lo: ti.f64, q_hi: ti.f64):
+    """The rail cells j0 .. j1 of q_lo and q_hi, every cell between and one more on each side
+    (rounding of the cell index), as the two sparse-table entries that cover them
+    (types.rail_range_max): (level, j0, j1 - 2^level + 1)."""
+    q0 = cm.grid[p, k, GRID_Q0]
+    inv_dq = 1.0 / cm.grid[p, k, GRID_DQ]
+    j_last = cm.grid[p, k, GRID_N] - 2.0
+    j0 = ti.cast(ti.min(ti.max((q_lo - q0) * inv_dq - 1.0, 0.0), j_last), ti.i32)
+    j1 = ti.cast(ti.min(ti.max((q_hi - q0) * inv_dq + 1.0, 0.0), j_last), ti.i32)
+    length = j1 - j0 + 1
+    lv = 0
+    while (2 << lv) <= length:
+        lv += 1
+    return lv, j0, j1 - (1 << lv) + 1
+
+
+@ti.func
+def rail_max_over(cm: ti.template(), p: ti.i32, k: ti.i32, lv: ti.i32, ja: ti.i32, jb: ti.i32) -> ti.f64:
+    """Upper bound of the interpolated rail's height (rail_z) at every q of a range whose cells are
+    (lv, ja, jb) = :func:`rail_cells_over` (the highest point of those cells; two lookups)."""
+    return ti.max(cm.rail_max[p, k, 0, lv, ja], cm.rail_max[p, k, 0, lv, jb])
+
+
+@ti.func
+def block_gap_bound(cm: ti.template(), w: ti.template(), axle: ti.template(), beta: ti.i32, b_f: ti.f64, q_lo: ti.f64, q_hi: ti.f64, cells: ti.template()) -> ti.f64:
+    """A lower bound of the gap zc0 + pz - z_rail(q) (undisplaced, unrolled rail) of every point of
+    block ``beta``'s extended segment with a rail below, tighter than zc0 + pz_lo - z_max where the
+    wheel runs nearly parallel to the rail; -BIG where it does not apply. [q_lo, q_hi]: the
+    segment's q range (:func:`block_bound`), ``cells`` its :func:`rail_cells_over` (lv, ja, jb).
+
+    With the segment's chord slope c and D = R - c eta in [D_lo, D_hi] (types.point_blocks), b_f =
+    1 / sqrt(s2), D0 = ly + c b_f lz > 0 and alpha' = (lz - c b_f ly) / D0 (alpha = sign alpha', the
+    slope of the rolled chord in (q, z)): pz - alpha q = A a0 - B b0 - alpha' y with A = lz - alpha'
+    ly = c b_f B, B = ly + alpha' lz = s2 / D0 > 0. With a0 = eta - delta, |delta| = |R t u / s2| <=
+    r1 tm u / s2 = da, and b0 = R g, 0 <= g = sqrt(s2 - t^2 u) / s2 <= b_f: A a0 - B b0 = B (-b_f
+    D - c b_f delta + R (b_f - g)) >= -B b_f (D_hi + |c| da). The rail's G(q) = z_rail(q) - alpha q
+    is at most G(q_m) + h max(s_max - alpha, alpha - s_min) over the range (mean value theorem: the
+    Hermite rail is C1), q_m its midpoint clamped to the table, h the larger distance from q_m to
+    an end, s_min, s_max the extreme rail slopes over its cells (types.rail_cell_slopes). So the gap
+    zc0 + (pz - alpha q) - G(q) is at least zc0 - B b_f (D_hi + |c| da) - alpha' y - G(q_m) - h
+    max(...), less BLOCK_MARGIN."""
+    p = w.p
+    k = w.k
+    ly = axle[1]
+    lz = axle[2]
+    u = axle[3]
+    inv_s2 = axle[4]
+    c = cm.blocks[p, k, beta, BLOCK_CHORD]
+    d0 = ly + c * b_f * lz
+    bound = -BIG
+    if d0 > 0.5:
+        inv_d0 = 1.0 / d0
+        al = (lz - c * b_f * ly) * inv_d0
+        bb = (1.0 / inv_s2) * inv_d0
+        da = cm.blocks[p, k, beta, BLOCK_R_HI] * cm.blocks[p, k, beta, BLOCK_TAND] * u * inv_s2
+        f_lo = -bb * b_f * (cm.blocks[p, k, beta, BLOCK_DEV_HI] + ti.abs(c) * da) - al * w.y
+        alpha = al * side_sign(k)
+        q0 = cm.grid[p, k, GRID_Q0]
+        q_end = q0 + cm.grid[p, k, GRID_DQ] * (cm.grid[p, k, GRID_N] - 1.0)
+        q_m = ti.min(ti.max(0.5 * (q_lo + q_hi), q0), q_end)
+        h = ti.max(q_hi - q_m, q_m - q_lo)
+        z_m, inside = rail_z(cm, p, k, q_m)
+        lv = cells[0]
+        ja = cells[1]
+        jb = cells[2]
+        s_max = ti.max(cm.rail_max[p, k, 1, lv, ja], cm.rail_max[p, k, 1, lv, jb])
+        s_min = -ti.max(cm.rail_max[p, k, 2, lv, ja], cm.rail_max[p, k, 2, lv, jb])
+        dev = ti.max(ti.max(s_max - alpha, alpha - s_min), 0.0)
+        bound = w.zc0 + f_lo - (z_m - alpha * q_m + dev * h) - BLOCK_MARGIN
+    return bound
+
+
 @ti.func
 def table_coordinate(cm: ti.template(), w: ti.template(), axle: ti.template(), i: ti.i32, dy: ti.f64) -> ti.f64:
     """Table coordinate s = (q - q0) / dq of wheel point i's tracing point over a rail displaced
@@ -546,11 +698,90 @@ def table_coordinate(cm: ti.template(), w: ti.template(), axle: ti.template(), i
 
 
 @ti.func
+def first_above(cm: ti.template(), w: ti.template(), axle: ti.template(), dy: ti.f64, direction: ti.f64, bound: ti.f64, strict: ti.i32) -> ti.i32:
+    """The first wheel point i (n if none) whose h(i) = direction * table_coordinate(i, dy) is >=
+    bound (strict = 0) or > bound (strict = 1), for h increasing along the points
+    (table_range_displaced; dy: the rail's lateral displacement [m]).
+
+    A guess first: the same search on the cheap approximation py ~ ly eta + lz R of the tracing
+    point (no square root, no yaw terms); then from the guess g, steps of 1, 2, 4, ... toward the
+    answer until the predicate changes, and a bisection of the last step. For an increasing h the
+    predicate is false below the answer and true from it on, so any such search returns the same
+    index as a bisection of 0..n; the guess only decides how many tracings it takes (a few)."""
+    p = w.p
+    k = w.k
+    n = cm.wheel.shape[2]
+    sign = side_sign(k)
+    q0 = cm.grid[p, k, GRID_Q0]
+    inv_dq = 1.0 / cm.grid[p, k, GRID_DQ]
+    ly = axle[1]
+    lz = axle[2]
+    lo = 0
+    hi = n
+    while lo < hi:
+        mid = (lo + hi) // 2
+        h = direction * ((sign * (w.y + ly * cm.wheel[p, k, mid, WHEEL_ETA] + lz * cm.wheel[p, k, mid, WHEEL_R] - dy) - q0) * inv_dq)
+        if h > bound or (strict == 0 and h >= bound):
+            hi = mid
+        else:
+            lo = mid + 1
+    g = lo
+    # the exact predicate, from the guess: P(g) true (or g = n) -> search down, else up
+    above = 1
+    if g < n:
+        hg = direction * table_coordinate(cm, w, axle, g, dy)
+        above = ti.cast(hg > bound or (strict == 0 and hg >= bound), ti.i32)
+    lo = g
+    hi = g
+    step = 1
+    if above == 1:
+        # P(hi) true (hi = n counts as true); find lo < hi with P(lo) false, or lo = -1
+        searching = 1
+        while searching == 1:
+            lo = hi - step
+            if lo < 0:
+                lo = -1
+                searching = 0
+            else:
+                hl = direction * table_coordinate(cm, w, axle, lo, dy)
+                if hl > bound or (strict == 0 and hl >= bound):
+                    hi = lo
+                    step *= 2
+                else:
+                    searching = 0
+    else:
+        # P(lo) false; find hi > lo with P(hi) true, or hi = n
+        searching = 1
+        while searching == 1:
+            hi = lo + step
+            if hi >= n:
+                hi = n
+                searching = 0
+            else:
+                hh = direction * table_coordinate(cm, w, axle, hi, dy)
+                if hh > bound or (strict == 0 and hh >= bound):
+                    searching = 0
+                else:
+                    lo = hi
+                    step *= 2
+    # the answer is in (lo, hi]: P(lo) false (or lo = -1), P(hi) true (or hi = n)
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        hm = direction * table_coordinate(cm, w, axle, mid, dy)
+        if hm > bound or (strict == 0 and hm >= bound):
+            hi = mid
+        else:
+            lo = mid
+    return hi
+
+
+@ti.func
 def table_range(cm: ti.template(), w: ti.template(), axle: ti.template()):
     """(first, last) wheel point whose tracing point lies over the rail table (an undisplaced,
-    unrolled rail); every point outside has gap BIG. By bisection where the tracing points'
+    unrolled rail); every point outside has gap BIG. Found by searching where the tracing points'
     lateral order is known (types.trace_monotonicity: |roll| <= MONOTONE_ROLL_LIMIT, |yaw| <=
-    BOUND_MONO_YAW), else (0, n - 1). first > last when no point lies over the table."""
+    BOUND_MONO_YAW; :func:`first_above`), else (0, n - 1). first > last when no point lies over the
+    table."""
     return table_range_displaced(cm, w, axle, 0.0, 0.0)
 
 
@@ -575,44 +806,33 @@ def table_range_displaced(cm: ti.template(), w: ti.template(), axle: ti.template
             a = -s_hi - widen
             b = widen
         # first i with h(i) >= a, and first i with h(i) > b (minus one).
-        lo = 0
-        hi = n
-        while lo < hi:
-            mid = (lo + hi) // 2
-            if direction * table_coordinate(cm, w, axle, mid, dy) >= a:
-                hi = mid
-            else:
-                lo = mid + 1
-        first = lo
-        lo = first
-        hi = n
-        while lo < hi:
-            mid = (lo + hi) // 2
-            if direction * table_coordinate(cm, w, axle, mid, dy) > b:
-                hi = mid
-            else:
-                lo = mid + 1
-        last = lo - 1
+        first = first_above(cm, w, axle, dy, direction, a, 0)
+        last = first_above(cm, w, axle, dy, direction, b, 1) - 1
     return first, last
 
 
 @ti.func
-def side_minimum_range(cm: ti.template(), w: ti.template(), lo: ti.i32, hi: ti.i32, restrict: ti.i32):
+def side_minimum_range(cm: ti.template(), w: ti.template(), axle: ti.template(), lo: ti.i32, hi: ti.i32, restrict: ti.i32):
     """:func:`side_minimum` of an undisplaced, unrolled rail over the wheel points lo..hi only
-    (the windowed roll iteration): (dmin, index, t, edge).
+    (the windowed roll iteration): (dmin, index, t, edge). ``axle``: axle_direction(w.roll, w.yaw).
 
     The same arithmetic and pruning as :func:`side_minimum`, so over 0..n-1 it returns the same
     bits. ``edge`` != 0 when the range is a window (not 0..n-1) and its discrete minimum lies on the
     window's first (1) or last (2) point (the minimum may continue outside it), or no point of the
     window has a rail below it (3): the caller then widens the window or searches every point. ``restrict`` = 1: a search
     of every point skips the points that are not over the rail table (:func:`table_range`; their
-    gap is BIG), which gives the same minimum.
+    gap is BIG), which gives the same minimum, and steps over every block of points (types.point_blocks)
+    whose bound pz_lo (:func:`block_bound`, :func:`block_pz_lo`) has zc0 + pz_lo - z_top >= best (the best gap so far)
+    when the pass reaches it: the pruning test zc0 + pz_i - z_top < best then fails for each of
+    its points (pz_i >= pz_lo + BLOCK_MARGIN, floating-point addition being monotone), so each of
+    them has g_i = BIG, changes neither best nor, having no finite stencil, the lowest-parabola
+    minimum; skipping them leaves the registers as those points would (g_m1 = BIG, g_m2 = BIG
+    after two or more): the same bits, untraced.
     """
     p = w.p
     k = w.k
     y = w.y
     zc = w.zc0
-    axle = axle_direction(w.roll, w.yaw)
     n = cm.wheel.shape[2]
     z_top = cm.grid[p, k, GRID_ZMAX]
     q_lo = cm.grid[p, k, GRID_Q0]
@@ -635,26 +855,49 @@ def side_minimum_range(cm: ti.template(), w: ti.template(), lo: ti.i32, hi: ti.i
     r_t = 0.0
     r_g = BIG
     r_q = 0.0
-    for i in range(i_start, i_end + 1):
-        px, py, pz, ok = tracing_point(cm.wheel[p, k, i, WHEEL_ETA], cm.wheel[p, k, i, WHEEL_R], cm.wheel[p, k, i, WHEEL_TAND], axle)
-        q = sign * (y + py - 0.0)
-        s = (q - q_lo) * inv_dq
-        g_i = BIG
-        if ok and s >= 0.0 and s <= s_hi and zc + pz - z_top < best:
-            zr, inside = rail_z(cm, p, k, q)
-            g = zc + pz - (zr + 0.0)
-            if inside:
-                g_i = g
-            if inside and g < best:
-                best = g
-                best_i = i
-                best_q = q
-        r, r_ti, found = stencil_minimum(g_m2, g_m1, g_i)
-        if found == 1 and r < r_best:
-            r_best, r_i, r_t, r_g, r_q = r, i - 1, r_ti, g_m1, q_m1
-        g_m2 = g_m1
-        g_m1 = g_i
-        q_m1 = q
+    m_blk = ti.cast(cm.blocks[p, k, 0, BLOCK_SIZE], ti.i32)
+    b_f = ti.sqrt(axle[4])
+    blk_hi = -1
+    i = i_start
+    while i <= i_end:
+        skip_to = -1
+        if restrict == 1 and i > blk_hi:
+            # Block skipping (windowed search only): a block whose every point the pruning below
+            # would leave unevaluated (gap BIG) is stepped over untraced.
+            beta = i // m_blk
+            blk_hi = beta * m_blk + m_blk - 1
+            if best < BIG:
+                if zc + block_pz_lo(cm, w, axle, beta, b_f) - z_top >= best:
+                    skip_to = ti.min(blk_hi, i_end)
+        if skip_to >= 0:
+            # what the points i..skip_to do to the registers: g_i = BIG, no stencil minimum
+            if skip_to > i:
+                g_m2 = BIG
+            else:
+                g_m2 = g_m1
+            g_m1 = BIG
+            i = skip_to + 1
+        else:
+            px, py, pz, ok = tracing_point(cm.wheel[p, k, i, WHEEL_ETA], cm.wheel[p, k, i, WHEEL_R], cm.wheel[p, k, i, WHEEL_TAND], axle)
+            q = sign * (y + py - 0.0)
+            s = (q - q_lo) * inv_dq
+            g_i = BIG
+            if ok and s >= 0.0 and s <= s_hi and zc + pz - z_top < best:
+                zr, inside = rail_z(cm, p, k, q)
+                g = zc + pz - (zr + 0.0)
+                if inside:
+                    g_i = g
+                if inside and g < best:
+                    best = g
+                    best_i = i
+                    best_q = q
+            r, r_ti, found = stencil_minimum(g_m2, g_m1, g_i)
+            if found == 1 and r < r_best:
+                r_best, r_i, r_t, r_g, r_q = r, i - 1, r_ti, g_m1, q_m1
+            g_m2 = g_m1
+            g_m1 = g_i
+            q_m1 = q
+            i += 1
     edge = 0
     if lo > 0 or hi < n - 1:
         if best >= BIG:
@@ -670,7 +913,7 @@ def side_minimum_range(cm: ti.template(), w: ti.template(), lo: ti.i32, hi: ti.i
             best_i = 0
     dmin = best
     t = 0.0
-    rf = rail_frame(cm, p, k, 0.0, 0.0, 0.0)
+    rf = unrolled_frame(cm, p, k)
     if best < BIG and best_i > 0 and best_i < n - 1:
         g_left = point_gap(cm, w, rf, best_i - 1, zc, axle)
         g_right = point_gap(cm, w, rf, best_i + 1, zc, axle)
@@ -862,9 +1105,10 @@ PRUNE_MARGIN = 1.0e-9
 
 
 @ti.func
-def candidate_span(cm: ti.template(), w: ti.template(), dmin: ti.f64, approach: ti.f64, thresh: ti.f64):
+def candidate_span(cm: ti.template(), w: ti.template(), axle: ti.template(), dmin: ti.f64, approach: ti.f64, thresh: ti.f64):
     """The stretch of wheel points that decides :func:`side_contacts` of an undisplaced, unrolled
     rail, and the discrete minimum of the distance function: (lo, hi, index of the minimum).
+    ``axle``: axle_direction(w.roll, w.yaw).
 
     One tight pass (no contact bookkeeping) over the points over the rail table (:func:`table_range`;
     the others have gap BIG, which the registers start with) applies the eq 12 candidate test of
@@ -877,25 +1121,40 @@ def candidate_span(cm: ti.template(), w: ti.template(), dmin: ti.f64, approach: 
     candidate, and lo and hi themselves, whose outer neighbour side_contacts takes as absent, stay
     no candidates because their gap exceeds approach (with no parabola, the refined gap is the gap).
 
-    Rail lookups are made only where the result can depend on them. Every point is traced;
-    L_i = zc0 + pz_i - z_top - dmin <= g_i - dmin (z_top = GRID_ZMAX, the highest point of the
-    interpolated rail) and U_i = |pz_{i+1} - pz_i| + S |q_{i+1} - q_i| >= |g_{i+1} - g_i| (S =
-    slope_near of q_i's cell: the steepest rail slope within WINDOW_LATERAL_REACH of it; U_i = BIG
-    beyond that reach; 0 next to a point with no rail below, where no parabola is made). A local
-    minimum's refined gap is the polished one (:func:`polished_minimum`): the gap of the point
-    interpolated at most half a step from point i, >= G_i - max(U_{i-1}, U_i) / 2, so a point with
-    L_i - (U_{i-1} + U_i) / 2 > ``thresh`` (>= approach) is no candidate. The rail is looked up for
-    every other point and for both neighbours of each; a point not looked up enters the pass only
-    as "gap > approach" (it is > L_i > thresh), which is all the test needs of it.
+    Block skipping: most points are not traced. For each block of M points (types.point_blocks)
+    the pass enters, :func:`block_bound` bounds every point of its extended segment (its points,
+    two more on each side, and every point interpolated between two of them): pz >= pz_lo and q in
+    [q_lo, q_hi], so (a point with a rail below) g - dmin >= B = zc0 + pz_lo - zmax - dmin, zmax
+    >= the rail's height over that q range (z_top = GRID_ZMAX, else :func:`rail_max_over`), or B =
+    :func:`block_gap_bound` - dmin (the wheel's deviation from its chord against the rail's from a
+    line of the rolled chord's slope: tight where both run nearly parallel). A block with B >
+    ``thresh`` + BLOCK_MARGIN is skipped: its points enter the pass as points with
+    no rail below (gap BIG: no trace, no lookup). Against the pass that looks every point up (O),
+    this pass (N) differs only at skipped points and their neighbours:
 
-    ``thresh`` is also >= g(i_fin) - dmin + PRUNE_MARGIN, i_fin the minimum the roll iteration
-    ended on, so every point not looked up has a larger gap than that one: the returned first index
-    of the smallest gap over the looked-up points is the discrete minimum over all points exactly
-    when it is i_fin (the windowed roll iteration's global check).
+    * a skipped point i is no candidate in O: g_i - dmin > thresh >= approach, and its refined gap
+      is the polished one (:func:`polished_minimum`), the gap of a point interpolated within half a
+      step of i, inside the segment, so > thresh as well; in N it is none either (gap BIG), and
+      both count it as "gap > approach" (last_high, hi);
+    * a point next to a skipped block (beta M - 1 or beta M + M) lies in the segment: no candidate
+      in O for the same reason; in N its neighbour is BIG, so it makes no parabola and its refined
+      gap is its own exact gap, > thresh: no candidate, "gap > approach" in both;
+    * every other point is tested on the same three exact gaps in both.
+
+    So the candidates, lo and hi are the same. ``thresh`` is also >= g(i_fin) - dmin +
+    PRUNE_MARGIN, i_fin the minimum the roll iteration ended on, so every skipped point has a
+    larger gap than that one: the returned first index of the smallest gap over the looked-up
+    points is the discrete minimum over all points exactly when it is i_fin (the windowed roll
+    iteration's global check). Once point s - 1 has gap BIG and point s is skipped, the steps up
+    to the block's end only test points with gap BIG: the loop jumps there, setting last_high (and
+    hi, had no such point followed the last candidate yet) as those steps would.
+
+    (Before the block skipping, every point was traced and a rail lookup was pruned per point with
+    L_i = zc0 + pz_i - z_top - dmin and a slope bound U_i on the neighbours' gap differences; with
+    the blocks skipped nearly every traced point needed its lookup, so that pruning is gone.)
     """
     p = w.p
     k = w.k
-    axle = axle_direction(w.roll, w.yaw)
     n = cm.wheel.shape[2]
     y = w.y
     zc = w.zc0
@@ -904,9 +1163,8 @@ def candidate_span(cm: ti.template(), w: ti.template(), dmin: ti.f64, approach: 
     inv_dq = 1.0 / cm.grid[p, k, GRID_DQ]
     s_hi = cm.grid[p, k, GRID_N] - 1.0
     z_top = cm.grid[p, k, GRID_ZMAX]
-    j_max = cm.grid[p, k, GRID_N] - 1.0
     r_first, r_last = table_range(cm, w, axle)
-    rf = rail_frame(cm, p, k, 0.0, 0.0, 0.0)
+    rf = unrolled_frame(cm, p, k)
     first = -1
     last = -1
     lo = 0
@@ -917,67 +1175,60 @@ def candidate_span(cm: ti.template(), w: ti.template(), dmin: ti.f64, approach: 
     i_min = -1
     g_prev2 = BIG
     g_prev = BIG
-    # Registers: traced point s - 1 (a) and s - 2 (b); U_{s-2}; P_{s-2} (pa), P_{s-3} (pb).
-    qa = 0.0
-    pza = 0.0
-    la = 0.0
-    use_a = 0
-    qb = 0.0
-    pzb = 0.0
-    lb = 0.0
-    use_b = 0
-    u_a = 0.0
-    pa = 0
-    pb = 0
-    # Step s traces point s, decides P_{s-1}, gives the gap of point s - 2 and tests point s - 3.
-    for s in range(r_first, r_last + 4):
-        use_s = 0
-        q_s = 0.0
-        pz_s = 0.0
-        l_s = 0.0
+    m_blk = ti.cast(cm.blocks[p, k, 0, BLOCK_SIZE], ti.i32)
+    b_f = ti.sqrt(axle[4])
+    blk_hi = -1
+    blk_skip = 0
+    # Step s gives the gap of point s and tests point s - 1.
+    s = r_first
+    while s <= r_last + 1:
+        g_cur = BIG
+        jump_to = -1
         if s <= r_last:
-            px, py, pz, ok = tracing_point(cm.wheel[p, k, s, WHEEL_ETA], cm.wheel[p, k, s, WHEEL_R], cm.wheel[p, k, s, WHEEL_TAND], axle)
-            q = sign * (y + py - 0.0)
-            ss = (q - q_lo) * inv_dq  # rail_cell's table coordinate: the same inside test
-            if ok and ss >= 0.0 and ss <= s_hi:
-                use_s = 1
-            q_s = q
-            pz_s = pz
-            l_s = zc + pz - z_top - dmin
-        u_new = 0.0
-        # U_{s-1} only matters to a point whose L exceeds thresh (the others are looked up anyway).
-        if use_a == 1 and use_s == 1 and (la > thresh or l_s > thresh):
-            dq_s = ti.abs(q_s - qa)
-            if dq_s > WINDOW_LATERAL_REACH:
-                u_new = BIG
-            else:
-                j = ti.cast(ti.min(ti.max((qa - q_lo) * inv_dq, 0.0), j_max), ti.i32)
-                u_new = ti.abs(pz_s - pza) + cm.slope_near[p, k, j] * dq_s
-        p_new = 0
-        if use_a == 1:
-            # 0.5, not the parabola's 1 / 8: a polished refined gap (polished_minimum) is the gap
-            # of a point up to half a step away, at least L_i - max(U_{i-1}, U_i) / 2
-            if not (la - 0.5 * (u_a + u_new) > thresh):
-                p_new = 1
-        pt = s - 2  # the point whose gap enters now
-        if pt >= r_first:
-            g_cur = BIG
-            if use_b == 1:
-                if pb == 1 or pa == 1 or p_new == 1:
-                    zr, inside = rail_z(cm, p, k, qb)
-                    g_raw = zc + pzb - (zr + 0.0)  # point_gap's expression
+            if s > blk_hi:
+                beta = s // m_blk
+                blk_hi = beta * m_blk + m_blk - 1
+                pz_lo, blk_qlo, blk_qhi = block_bound(cm, w, axle, beta, b_f)
+                blk_skip = 0
+                blk_lb = zc + pz_lo - dmin
+                if blk_lb - z_top > thresh + BLOCK_MARGIN:
+                    blk_skip = 1
+                else:
+                    lv, ja, jb = rail_cells_over(cm, p, k, blk_qlo, blk_qhi)
+                    if blk_lb - rail_max_over(cm, p, k, lv, ja, jb) > thresh + BLOCK_MARGIN:
+                        blk_skip = 1
+                    elif (block_gap_bound(cm, w, axle, beta, b_f, blk_qlo, blk_qhi, ti.Vector([lv, ja, jb])) - dmin
+                          > thresh + BLOCK_MARGIN):
+                        blk_skip = 1
+            if blk_skip == 0:
+                px, py, pz, ok = tracing_point(cm.wheel[p, k, s, WHEEL_ETA], cm.wheel[p, k, s, WHEEL_R], cm.wheel[p, k, s, WHEEL_TAND], axle)
+                q = sign * (y + py - 0.0)
+                ss = (q - q_lo) * inv_dq  # rail_cell's table coordinate: the same inside test
+                if ok and ss >= 0.0 and ss <= s_hi:
+                    zr, inside = rail_z(cm, p, k, q)
+                    g_raw = zc + pz - (zr + 0.0)  # point_gap's expression
                     if g_raw < g_min:
                         g_min = g_raw
-                        i_min = pt
+                        i_min = s
                     g_cur = g_raw - dmin
-                else:
-                    g_cur = lb  # > thresh >= approach: all the test needs of this point
-            i = pt - 1
+            elif s >= 1 and g_prev >= BIG:
+                jump_to = ti.min(blk_hi, r_last) + 1
+        if jump_to >= 0:
+            # steps s .. jump_to - 1 would test points s - 1 .. jump_to - 2, all with gap BIG
+            if last >= 0 and hi_found == 0:
+                hi = s - 1
+                hi_found = 1
+            last_high = jump_to - 2
+            g_prev2 = BIG
+            g_prev = BIG
+            s = jump_to
+        else:
+            i = s - 1
             if i >= 0:
                 left_ok = (i == 0) or (g_prev <= g_prev2)
                 right_ok = (i == n - 1) or (g_prev < g_cur)
                 is_candidate = 0
-                if pb == 1 and left_ok and right_ok and g_prev < BIG:
+                if left_ok and right_ok and g_prev < BIG:
                     gref = g_prev
                     den = g_prev2 - 2.0 * g_prev + g_cur
                     if i > 0 and i < n - 1 and g_prev2 < BIG and g_cur < BIG and den > 0.0:
@@ -997,11 +1248,7 @@ def candidate_span(cm: ti.template(), w: ti.template(), dmin: ti.f64, approach: 
                         hi_found = 1
             g_prev2 = g_prev
             g_prev = g_cur
-        qb, pzb, lb, use_b = qa, pza, la, use_a
-        qa, pza, la, use_a = q_s, pz_s, l_s, use_s
-        u_a = u_new
-        pb = pa
-        pa = p_new
+            s += 1
     if last >= 0 and hi_found == 0:
         hi = ti.min(r_last + 1, n - 1)
     if first < 0:
@@ -1011,8 +1258,8 @@ def candidate_span(cm: ti.template(), w: ti.template(), dmin: ti.f64, approach: 
 
 
 @ti.func
-def dmin_roll_rate(cm: ti.template(), w: ti.template(), i: ti.i32) -> ti.f64:
-    """d(dmin)/d(roll) of wheel ``w`` (unrolled, undisplaced rail), from its minimum point i (envelope theorem).
+def dmin_roll_rate(cm: ti.template(), w: ti.template(), axle: ti.template(), i: ti.i32) -> ti.f64:
+    """d(dmin)/d(roll) of wheel ``w`` (unrolled, undisplaced rail), from its minimum point i (envelope theorem); ``axle``: axle_direction(w.roll, w.yaw).
 
     A roll increment rotates the point's offset (py, pz) about x: d py = -pz d theta,
     d pz = py d theta; with q = sign (y + py) the gap zc + pz - z_rail(q) changes at the rate
@@ -1020,7 +1267,6 @@ def dmin_roll_rate(cm: ti.template(), w: ti.template(), i: ti.i32) -> ti.f64:
     """
     p = w.p
     k = w.k
-    axle = axle_direction(w.roll, w.yaw)
     px, py, pz, ok = tracing_point(cm.wheel[p, k, i, WHEEL_ETA], cm.wheel[p, k, i, WHEEL_R], cm.wheel[p, k, i, WHEEL_TAND], axle)
     sign = side_sign(k)
     zr, dzdq, curv, inside = rail_height(cm, p, k, sign * (w.y + py))
@@ -1035,6 +1281,7 @@ def roll_residual(cm: ti.template(), p: ti.i32, y: ti.f64, zc0: ti.f64, roll: ti
     idx = ti.Vector([0, 0])
     frac = ti.Vector([0.0, 0.0])
     rate = ti.Vector([0.0, 0.0])
+    axle = axle_direction(roll, yaw)
     for k in range(2):
         w = WheelCtx(b=0, p=p, k=k, y=y, zc0=zc0, zc=zc0, roll=roll, yaw=yaw)
         rf = rail_frame(cm, p, k, 0.0, 0.0, 0.0)
@@ -1042,7 +1289,7 @@ def roll_residual(cm: ti.template(), p: ti.i32, y: ti.f64, zc0: ti.f64, roll: ti
         d[k] = dk
         idx[k] = ik
         frac[k] = tk
-        rate[k] = dmin_roll_rate(cm, w, ik)
+        rate[k] = dmin_roll_rate(cm, w, axle, ik)
     return d[0] - d[1], rate[0] - rate[1], d, idx, frac
 
 
@@ -1062,6 +1309,7 @@ def roll_residual_range(cm: ti.template(), p: ti.i32, y: ti.f64, zc0: ti.f64, ro
     frac = ti.Vector([0.0, 0.0])
     rate = ti.Vector([0.0, 0.0])
     n = cm.wheel.shape[2]
+    axle = axle_direction(roll, yaw)  # once for both wheels and every window
     for k in range(2):
         w = WheelCtx(b=0, p=p, k=k, y=y, zc0=zc0, zc=zc0, roll=roll, yaw=yaw)
         lo = 0
@@ -1072,7 +1320,7 @@ def roll_residual_range(cm: ti.template(), p: ti.i32, y: ti.f64, zc0: ti.f64, ro
         searching = 1
         for attempt in range(WINDOW_WIDENINGS + 2):  # one call site of side_minimum_range (compile time)
             if searching == 1:
-                dk, ik, tk, edge = side_minimum_range(cm, w, lo, hi, restrict)
+                dk, ik, tk, edge = side_minimum_range(cm, w, axle, lo, hi, restrict)
                 if edge == 3 or (edge != 0 and attempt >= WINDOW_WIDENINGS):
                     lo = 0
                     hi = n - 1
@@ -1085,7 +1333,7 @@ def roll_residual_range(cm: ti.template(), p: ti.i32, y: ti.f64, zc0: ti.f64, ro
                     d[k] = dk
                     idx[k] = ik
                     frac[k] = tk
-        rate[k] = dmin_roll_rate(cm, w, idx[k])
+        rate[k] = dmin_roll_rate(cm, w, axle, idx[k])
     return d[0] - d[1], rate[0] - rate[1], d, idx, frac
 
 
@@ -1790,7 +2038,7 @@ def kernel_static_contact(
                             elif half > 0:
                                 g_at = point_gap(cm, w, rf, i_fin[k], zc0, axle)
                                 thresh = ti.max(approach, g_at - dmin) + PRUNE_MARGIN
-                                lo, hi, i_global = candidate_span(cm, w, dmin, approach, thresh)
+                                lo, hi, i_global = candidate_span(cm, w, axle, dmin, approach, thresh)
                                 if i_global != i_fin[k]:
                                     missed = 1
                                     scan = 0
