@@ -17,7 +17,7 @@ from taichi_wr.forces import ForceEvaluator, forces_at_pose
 from taichi_wr.geometry import ContactOptions, solve_at_pose, solve_static
 from taichi_wr.layout import GRID_PIVOT_Q, GRID_PIVOT_Z, RailPlacement, _rail_table, _table_max_height
 from taichi_wr.mechanics import ContactParameters
-from taichi_wr import types
+from taichi_wr import _runtime, types
 from taichi_wr.types import (
     C_NCOL,
     FORCE_FIELDS,
@@ -198,6 +198,30 @@ def test_plain_calls_share_a_kept_evaluator_safely_across_threads():
     for eps in np.linspace(0.01, 0.2, forces_module.EVALUATOR_CACHE_SIZE + 3):
         forces_at_pose(model, *cases[0], eps_s=float(eps))
     assert len(types.device_model(model).evaluators) == forces_module.EVALUATOR_CACHE_SIZE
+
+
+def test_small_at_pose_geometry_calls_reuse_a_prepared_launch():
+    """solve_at_pose at B <= SERIAL_MAX keeps buffers and, from the second call with the same
+    shapes, a prepared launch: the results equal the large-batch path's (ordinary launches) bit for
+    bit as the inputs change."""
+    model = lma_model(600)
+    y, yaw = random_poses(24, seed=5, y_max=0.011, yaw_max=0.02)
+    st = solve_static(model, y, yaw)
+    rng = np.random.default_rng(5)
+    dz = st.dz - rng.uniform(1e-6, 1e-4, 24)
+    dy = rng.normal(0, 5e-4, (24, 2))
+    roll = rng.normal(0, 3e-3, (24, 2))
+    big = solve_at_pose(model, y, dz, st.roll, yaw, dy, 0.0, rail_roll=roll)  # B = 24: ordinary launch
+    for start in range(0, 24, 4):
+        part = slice(start, start + 4)
+        small = solve_at_pose(model, y[part], dz[part], st.roll[part], yaw[part], dy[part], 0.0, rail_roll=roll[part])
+        np.testing.assert_array_equal(small.n_contacts, big.n_contacts[part])
+        np.testing.assert_array_equal(small.dmin, big.dmin[part])
+        for name in small.contact:
+            np.testing.assert_array_equal(small.contact[name], big.contact[name][part], err_msg=name)
+        np.testing.assert_array_equal(small.normal_approach, big.normal_approach[part])
+    launches = [v for k, v in types.device_model(model).structs.items() if len(k) == 5 and k[0] == "at-pose"]
+    assert any(isinstance(slot.launch, _runtime.PreparedLaunch) for slot in launches)
 
 
 def test_scan_of_the_points_over_the_rail_table_matches_every_point():

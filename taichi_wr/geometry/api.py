@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import threading
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -399,6 +400,47 @@ def rail_state_array(n_poses: int, rail_dy=0.0, rail_dz=0.0, rail_roll=0.0) -> n
     return np.ascontiguousarray(rails)
 
 
+class _AtPoseLaunch:
+    """Buffers and a prepared launch (_runtime.prepare_launch) of kernel_contact_at_pose for one
+    small batch shape: Taichi's per-launch argument setting (~0.2 ms) is what a small call costs
+    most. The lock lets threads take turns on the buffers."""
+
+    def __init__(self, dev, search, nb: int, n_rail: int):
+        self.pose = np.zeros((nb, 4))
+        self.rails = np.zeros((n_rail, 2, RAIL_STATE_NCOL))
+        self.side = np.zeros((nb, 2, ids.S_NCOL))
+        self.contact = np.zeros((nb, 2, ids.MAX_CONTACTS, C_NCOL_FORCES))
+        self.args = (dev.pack, search, self.pose, self.rails, self.side, self.contact, dev.scratch(nb), True)
+        self.launch = None
+        self.called = False
+        self.lock = threading.Lock()
+
+
+def _at_pose_small(dev, key, search, pose: np.ndarray, rails: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(side, contact) of kernel_contact_at_pose for B <= SERIAL_MAX poses, fresh arrays; the
+    launch is prepared on the second call with the same shapes (the first is an ordinary launch)."""
+    from taichi_wr import _runtime  # noqa: PLC0415
+    from taichi_wr.geometry._kernels import kernel_contact_at_pose  # noqa: PLC0415
+
+    slot_key = (*key, pose.shape[0], rails.shape[0])
+    slot = dev.structs.get(slot_key)
+    if slot is None:
+        slot = dev.structs[slot_key] = _AtPoseLaunch(dev, search, pose.shape[0], rails.shape[0])
+    with slot.lock:
+        np.copyto(slot.pose, pose)
+        np.copyto(slot.rails, rails)
+        slot.side.fill(0.0)
+        slot.contact.fill(0.0)
+        if slot.launch is not None:
+            slot.launch()
+        elif slot.called:
+            slot.launch = _runtime.prepare_launch(kernel_contact_at_pose, *slot.args)
+        else:
+            slot.called = True
+            kernel_contact_at_pose(*slot.args)
+        return slot.side.copy(), slot.contact.copy()
+
+
 def solve_at_pose(
     model: ContactModel,
     y,
@@ -448,13 +490,16 @@ def solve_at_pose(
         dev = device_model(model)
         from taichi_wr.geometry._kernels import AtPoseSearch, kernel_contact_at_pose  # noqa: PLC0415
 
-        side = np.zeros((nb, 2, ids.S_NCOL))
-        contact = np.zeros((nb, 2, ids.MAX_CONTACTS, C_NCOL_FORCES))
         key = ("at-pose", float(eps_s), bool(single_point))
         search = dev.structs.get(key)
         if search is None:
             search = dev.structs[key] = AtPoseSearch(eps_s=float(eps_s), single_point=int(bool(single_point)))
-        kernel_contact_at_pose(dev.pack, search, pose, rails, side, contact, dev.scratch(nb), nb <= SERIAL_MAX)
+        if nb <= SERIAL_MAX:
+            side, contact = _at_pose_small(dev, key, search, pose, rails)
+        else:
+            side = np.zeros((nb, 2, ids.S_NCOL))
+            contact = np.zeros((nb, 2, ids.MAX_CONTACTS, C_NCOL_FORCES))
+            kernel_contact_at_pose(dev.pack, search, pose, rails, side, contact, dev.scratch(nb), False)
     elif backend == "numpy":
         from taichi_wr.geometry.reference import contact_at_pose_numpy  # noqa: PLC0415
 
