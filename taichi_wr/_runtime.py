@@ -214,3 +214,24 @@ def prepare_launch(kernel, *args):
             kernel(*args)
         return plain
     return PreparedLaunch(recording.kernel_cpp, recorder.compiled, recording.context.calls, args)
+
+
+class LazyLaunch:
+    """``kernel(*args)`` on fixed argument objects: the first call an ordinary launch (a one-off
+    user pays no preparation), the second prepares (:func:`prepare_launch`, whose recording launch
+    is that call's), later calls replay the prepared launch."""
+
+    def __init__(self, kernel, args: tuple):
+        self._kernel = kernel
+        self._args = args
+        self._calls = 0
+        self.prepared = None
+
+    def __call__(self) -> None:
+        if self.prepared is not None:
+            self.prepared()
+        elif self._calls == 0:
+            self._calls = 1
+            self._kernel(*self._args)
+        else:
+            self.prepared = prepare_launch(self._kernel, *self._args)

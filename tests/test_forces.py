@@ -178,7 +178,8 @@ def test_evaluator_calls_with_new_inputs_match_fresh_calls():
         np.testing.assert_array_equal(got.contact[got.valid], ref.contact[ref.valid], err_msg=f"call {seed}: contacts")
         for name in ("side", "wheel", "wheelset"):
             np.testing.assert_array_equal(getattr(got, name), getattr(ref, name), err_msg=f"call {seed}: {name}")
-    assert len(ev._launch) == 2, "one prepared launch per rails shape"
+    assert len(ev._launch) == 2, "one launch per rails shape"
+    assert all(isinstance(launch.prepared, _runtime.PreparedLaunch) for launch in ev._launch.values())
 
 
 def test_plain_calls_share_a_kept_evaluator_safely_across_threads():
@@ -221,7 +222,7 @@ def test_small_at_pose_geometry_calls_reuse_a_prepared_launch():
             np.testing.assert_array_equal(small.contact[name], big.contact[name][part], err_msg=name)
         np.testing.assert_array_equal(small.normal_approach, big.normal_approach[part])
     launches = [v for k, v in types.device_model(model).structs.items() if len(k) == 5 and k[0] == "at-pose"]
-    assert any(isinstance(slot.launch, _runtime.PreparedLaunch) for slot in launches)
+    assert any(isinstance(slot.launch.prepared, _runtime.PreparedLaunch) for slot in launches)
 
 
 def test_scan_of_the_points_over_the_rail_table_matches_every_point():

@@ -67,3 +67,26 @@ def test_prepared_launch_replays_the_ordinary_launch():
         np.testing.assert_array_equal(y, 2 * x + k * np.arange(5.0))
     with pytest.raises(ValueError, match="contiguous"):  # Taichi's own error, from the ordinary call
         _runtime.prepare_launch(affine, pack, x, np.zeros(10)[::2])
+
+
+def test_lazy_launch_is_ordinary_first_then_prepared():
+    """_runtime.LazyLaunch: an ordinary launch on the first call, the prepared one from the second."""
+    import numpy as np
+
+    _runtime.init("cpu")
+    ti = _runtime.ti()
+
+    @ti.kernel
+    def double(x: ti.types.ndarray(dtype=ti.f64, ndim=1), y: ti.types.ndarray(dtype=ti.f64, ndim=1)):
+        for i in range(x.shape[0]):
+            y[i] = 2.0 * x[i]
+
+    x = np.arange(3.0)
+    y = np.zeros(3)
+    launch = _runtime.LazyLaunch(double, (x, y))
+    for k in range(4):
+        x[:] = k + np.arange(3.0)
+        launch()
+        np.testing.assert_array_equal(y, 2 * x)
+        assert (launch.prepared is None) == (k == 0)
+    assert isinstance(launch.prepared, _runtime.PreparedLaunch)

@@ -154,7 +154,6 @@ class ForceEvaluator:
         self._motion = np.zeros((self.n_wheelsets, MOT_NCOL))
         self._rails: dict[int, np.ndarray] = {}
         self._launch: dict[int, object] = {}
-        self._called: set[int] = set()
         #: Held by forces_at_pose around a call on a shared evaluator (the buffers are the call's).
         self.lock = threading.Lock()
 
@@ -169,30 +168,21 @@ class ForceEvaluator:
         check=False skips the validation (the caller guarantees shapes (B, 4), (B, 8), (1 or B, 2, 6)
         and finite values within check_inputs' ranges).
         """
-        from taichi_wr.forces._kernels import kernel_forces_at_pose  # noqa: PLC0415
-
         if check:
             pose, motion, rails = check_inputs(self.n_wheelsets, pose, motion, rails)
         elif rails is None:
             rails = np.zeros((1, 2, RAIL_STATE_NCOL))
         n_rail = rails.shape[0]
-        if n_rail not in self._rails:
+        if n_rail not in self._launch:
+            from taichi_wr import _runtime  # noqa: PLC0415
+            from taichi_wr.forces._kernels import kernel_forces_at_pose  # noqa: PLC0415
+
             self._rails[n_rail] = np.zeros((n_rail, 2, RAIL_STATE_NCOL))
+            self._launch[n_rail] = _runtime.LazyLaunch(kernel_forces_at_pose, self._kernel_args(n_rail))
         np.copyto(self._pose, pose)
         np.copyto(self._motion, motion)
         np.copyto(self._rails[n_rail], rails)
-        launch = self._launch.get(n_rail)
-        if launch is not None:
-            launch()
-        elif n_rail in self._called:
-            # The second call with this rails shape: prepare (its recording launch is this call's).
-            from taichi_wr import _runtime  # noqa: PLC0415
-
-            self._launch[n_rail] = _runtime.prepare_launch(kernel_forces_at_pose, *self._kernel_args(n_rail))
-        else:
-            # A one-off evaluator (forces_at_pose) launches once: no preparation.
-            self._called.add(n_rail)
-            kernel_forces_at_pose(*self._kernel_args(n_rail))
+        self._launch[n_rail]()
         return self.contacts
 
 

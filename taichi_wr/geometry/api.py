@@ -410,18 +410,17 @@ class _AtPoseLaunch:
         self.rails = np.zeros((n_rail, 2, RAIL_STATE_NCOL))
         self.side = np.zeros((nb, 2, ids.S_NCOL))
         self.contact = np.zeros((nb, 2, ids.MAX_CONTACTS, C_NCOL_FORCES))
-        self.args = (dev.pack, search, self.pose, self.rails, self.side, self.contact, dev.scratch(nb), True)
-        self.launch = None
-        self.called = False
+        from taichi_wr import _runtime  # noqa: PLC0415
+        from taichi_wr.geometry._kernels import kernel_contact_at_pose  # noqa: PLC0415
+
+        args = (dev.pack, search, self.pose, self.rails, self.side, self.contact, dev.scratch(nb), True)
+        self.launch = _runtime.LazyLaunch(kernel_contact_at_pose, args)
         self.lock = threading.Lock()
 
 
 def _at_pose_small(dev, key, search, pose: np.ndarray, rails: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(side, contact) of kernel_contact_at_pose for B <= SERIAL_MAX poses, fresh arrays; the
-    launch is prepared on the second call with the same shapes (the first is an ordinary launch)."""
-    from taichi_wr import _runtime  # noqa: PLC0415
-    from taichi_wr.geometry._kernels import kernel_contact_at_pose  # noqa: PLC0415
-
+    launch is prepared on the second call with the same shapes (_runtime.LazyLaunch)."""
     slot_key = (*key, pose.shape[0], rails.shape[0])
     slot = dev.structs.get(slot_key)
     if slot is None:
@@ -431,13 +430,7 @@ def _at_pose_small(dev, key, search, pose: np.ndarray, rails: np.ndarray) -> tup
         np.copyto(slot.rails, rails)
         slot.side.fill(0.0)
         slot.contact.fill(0.0)
-        if slot.launch is not None:
-            slot.launch()
-        elif slot.called:
-            slot.launch = _runtime.prepare_launch(kernel_contact_at_pose, *slot.args)
-        else:
-            slot.called = True
-            kernel_contact_at_pose(*slot.args)
+        slot.launch()
         return slot.side.copy(), slot.contact.copy()
 
 
