@@ -349,11 +349,11 @@ def rolled_gap(cm: ti.template(), p: ti.i32, k: ti.i32, rf: ti.template(), q: ti
 
 
 @ti.func
-def point_gap(cm: ti.template(), w: ti.template(), rf: ti.template(), i: ti.i32, zc: ti.f64, axle: ti.template()) -> ti.f64:
-    """Distance function dz of wheel point i of wheel ``w`` at centre height zc (eq 8); BIG where no rail below."""
+def tracing_point_gap(cm: ti.template(), w: ti.template(), rf: ti.template(), py: ti.f64, pz: ti.f64, ok: ti.i32, zc: ti.f64) -> ti.f64:
+    """Gap [m] of a tracing point (lateral py, vertical pz and ok from :func:`tracing_point`) of wheel ``w`` above
+    its displaced (and possibly rolled) rail at centre height zc; BIG where no rail lies below."""
     p = w.p
     k = w.k
-    px, py, pz, ok = tracing_point(cm.wheel[p, k, i, WHEEL_ETA], cm.wheel[p, k, i, WHEEL_R], cm.wheel[p, k, i, WHEEL_TAND], axle)
     q = side_sign(k) * (w.y + py - rf.dy)
     gap = BIG
     if rf.rolled == 0:
@@ -365,6 +365,15 @@ def point_gap(cm: ti.template(), w: ti.template(), rf: ti.template(), i: ti.i32,
         if ok and inside:
             gap = g
     return gap
+
+
+@ti.func
+def point_gap(cm: ti.template(), w: ti.template(), rf: ti.template(), i: ti.i32, zc: ti.f64, axle: ti.template()) -> ti.f64:
+    """Distance function dz of wheel point i of wheel ``w`` at centre height zc (eq 8); BIG where no rail below."""
+    p = w.p
+    k = w.k
+    px, py, pz, ok = tracing_point(cm.wheel[p, k, i, WHEEL_ETA], cm.wheel[p, k, i, WHEEL_R], cm.wheel[p, k, i, WHEEL_TAND], axle)
+    return tracing_point_gap(cm, w, rf, py, pz, ok, zc)
 
 
 @ti.func
@@ -397,17 +406,7 @@ def fractional_gap(cm: ti.template(), w: ti.template(), rf: ti.template(), i: ti
     radius = hermite_radius(cm, p, k, i, j, wt)
     tand = (1 - wt) * cm.wheel[p, k, i, WHEEL_TAND] + wt * cm.wheel[p, k, j, WHEEL_TAND]
     px, py, pz, ok = tracing_point(eta, radius, tand, axle)
-    q = side_sign(k) * (w.y + py - rf.dy)
-    gap = BIG
-    if rf.rolled == 0:
-        zr, inside = rail_z(cm, p, k, q)
-        if ok and inside:
-            gap = zc + pz - (zr + rf.dz)
-    else:
-        g, inside, qr = rolled_gap(cm, p, k, rf, q, zc + pz - rf.dz)
-        if ok and inside:
-            gap = g
-    return gap
+    return tracing_point_gap(cm, w, rf, py, pz, ok, zc)
 
 
 @ti.func

@@ -143,29 +143,21 @@ def _rail_at_sleeper(tp: ti.template(), x: ti.template(), xd: ti.template(), w, 
 
 
 @ti.func
-def pad_force_ti(tp: ti.template(), x: ti.template(), xd: ti.template(), w, i, shift):
-    """Pad forces ON BOTH RAILS at sleeper slot i of world w: (F_y, F_z, M_x) as vec2 (left, right).
-
-    Twin of one row of reference.pad_forces_numpy: F_z > 0 is the rail-seat load.
-    """
-    # Model: tp
-    # Data in: x, xd (W, N_TRACK); w, sleeper slot i, support shift d [m]
-    v = w % tp.shape[0]
-    nv, nl, nt, ns = _sizes(tp, v)
-    s_off = 2 * (nv + nl + nt) + 3 * i
-    xi = tp[v, F.T_SPACING] * ti.cast(i + 1, ti.f64) - shift
-    a = tp[v, F.T_WAVE] * xi
-    z, vz, y, vy, t, vt = _rail_at_sleeper(tp, x, xd, w, v, ti.cos(a), ti.sin(a))
+def pad_law(tp: ti.template(), x: ti.template(), xd: ti.template(), w, v, so, z, vz, y, vy, t, vt):
+    """The pads' law at one sleeper: (F_y, F_z, M_x) vec2 (left, right) from the rails' modal fields
+    there (z, vz, y, vy, t, vt: vec2 of the unnormalised mode sums and rates) and the sleeper's state
+    at offset ``so`` of x, xd (vertical, lateral, roll). Shared by the per-sleeper and the table
+    evaluation."""
     nb = tp[v, F.T_NORM_B]
     ntor = tp[v, F.T_NORM_T]
     b = tp[v, F.T_SEAT]
     e = tp[v, F.T_PAD_DEPTH]
-    zs = x[w, s_off + F.SLEEPER_Z]
-    ys = x[w, s_off + F.SLEEPER_Y]
-    ts = x[w, s_off + F.SLEEPER_ROLL]
-    vzs = xd[w, s_off + F.SLEEPER_Z]
-    vys = xd[w, s_off + F.SLEEPER_Y]
-    vts = xd[w, s_off + F.SLEEPER_ROLL]
+    zs = x[w, so + F.SLEEPER_Z]
+    ys = x[w, so + F.SLEEPER_Y]
+    ts = x[w, so + F.SLEEPER_ROLL]
+    vzs = xd[w, so + F.SLEEPER_Z]
+    vys = xd[w, so + F.SLEEPER_Y]
+    vts = xd[w, so + F.SLEEPER_ROLL]
     fy = vec2(0.0)
     fz = vec2(0.0)
     mx = vec2(0.0)
@@ -180,6 +172,24 @@ def pad_force_ti(tp: ti.template(), x: ti.template(), xd: ti.template(), w, i, s
         fy[r] = -(tp[v, F.T_KPL] * dy + tp[v, F.T_CPL] * dvy)
         fz[r] = -(tp[v, F.T_KPV] * dz + tp[v, F.T_CPV] * dvz)
         mx[r] = -(tp[v, F.T_KPR] * (tr - ts) + tp[v, F.T_CPR] * (vtr - vts))
+    return fy, fz, mx
+
+
+@ti.func
+def pad_force_ti(tp: ti.template(), x: ti.template(), xd: ti.template(), w, i, shift):
+    """Pad forces ON BOTH RAILS at sleeper slot i of world w: (F_y, F_z, M_x) as vec2 (left, right).
+
+    Twin of one row of reference.pad_forces_numpy: F_z > 0 is the rail-seat load.
+    """
+    # Model: tp
+    # Data in: x, xd (W, N_TRACK); w, sleeper slot i, support shift d [m]
+    v = w % tp.shape[0]
+    nv, nl, nt, ns = _sizes(tp, v)
+    s_off = 2 * (nv + nl + nt) + 3 * i
+    xi = tp[v, F.T_SPACING] * ti.cast(i + 1, ti.f64) - shift
+    a = tp[v, F.T_WAVE] * xi
+    z, vz, y, vy, t, vt = _rail_at_sleeper(tp, x, xd, w, v, ti.cos(a), ti.sin(a))
+    fy, fz, mx = pad_law(tp, x, xd, w, v, s_off, z, vz, y, vy, t, vt)
     # Data out: (fy, fz, mx) vec2 each
     return fy, fz, mx
 
@@ -505,7 +515,6 @@ def track_accelerations_tab_ti(
                 ang[c] = wave * (ls * ti.cast(i + 1, ti.f64) - shift)
         _sine_block(scr, w, tt0, nmb, ncb, 2 + sb, ang)
     # 2. Four slots at a time: rail fields; then slot by slot pads, sleeper, ballast, pad loads
-    b = tp[v, F.T_SEAT]
     e = tp[v, F.T_PAD_DEPTH]
     s_off = 2 * nr
     for sb in range(ncb - 2):
@@ -528,26 +537,7 @@ def track_accelerations_tab_ti(
                 t = vec2(tl[c], trr[c])
                 vt = vec2(vtl[c], vtrr[c])
                 so = s_off + 3 * i
-                zs = x[w, so + F.SLEEPER_Z]
-                ys = x[w, so + F.SLEEPER_Y]
-                ts = x[w, so + F.SLEEPER_ROLL]
-                vzs = xd[w, so + F.SLEEPER_Z]
-                vys = xd[w, so + F.SLEEPER_Y]
-                vts = xd[w, so + F.SLEEPER_ROLL]
-                fy = vec2(0.0)
-                fz = vec2(0.0)
-                mx = vec2(0.0)
-                for r in ti.static(range(2)):
-                    sigma = 1.0 - 2.0 * r
-                    tr = ntor * t[r]
-                    vtr = ntor * vt[r]
-                    dz = nb * z[r] - (zs + sigma * b * ts)
-                    dvz = nb * vz[r] - (vzs + sigma * b * vts)
-                    dy = nb * y[r] + e * tr - ys
-                    dvy = nb * vy[r] + e * vtr - vys
-                    fy[r] = -(tp[v, F.T_KPL] * dy + tp[v, F.T_CPL] * dvy)
-                    fz[r] = -(tp[v, F.T_KPV] * dz + tp[v, F.T_CPV] * dvz)
-                    mx[r] = -(tp[v, F.T_KPR] * (tr - ts) + tp[v, F.T_CPR] * (vtr - vts))
+                fy, fz, mx = pad_law(tp, x, xd, w, v, so, z, vz, y, vy, t, vt)
                 gzl[c] = nb * fz[0]
                 gyl[c] = nb * fy[0]
                 gtl[c] = ntor * (mx[0] + e * fy[0])
