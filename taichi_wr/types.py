@@ -388,10 +388,10 @@ BLOCK_NCOL = 9
 
 
 def block_size(n_points: int) -> int:
-    """Wheel points per block of the static search's block skipping: about n / 75, a power of two
-    in 4..64 (4 at n = 300, 16 at n = 1200: the most points skipped per bound evaluated,
-    docs/geometry.md "Windowed search")."""
-    m = 2.0 ** round(np.log2(max(n_points, 1) / 75.0))
+    """Wheel points per block of the static search's block skipping: about sqrt(n) / 2, a power of
+    two in 4..64 (8 at n = 300 and 400, 16 at n = 600 and 1200: the fastest windowed search measured,
+    docs/geometry.md "Windowed search"; n = 300 was 4, n / 75, before)."""
+    m = 2.0 ** round(np.log2(np.sqrt(max(n_points, 1)) / 2.0))
     return int(min(64, max(4, m)))
 
 

@@ -1337,7 +1337,7 @@ def roll_residual_range(cm: ti.template(), p: ti.i32, y: ti.f64, zc0: ti.f64, ro
 
 
 @ti.func
-def solve_roll(cm: ti.template(), search: ti.template(), p: ti.i32, y: ti.f64, yaw: ti.f64, half: ti.i32):
+def solve_roll(cm: ti.template(), search: ti.template(), p: ti.i32, y: ti.f64, yaw: ti.f64, half: ti.i32, restrict: ti.i32):
     """First contact by roll iteration (eq 6): theta with |dmin_l - dmin_r| <= eps_t.
 
     One residual evaluation (f and its roll derivative f', see :func:`dmin_roll_rate`) per step
@@ -1420,7 +1420,7 @@ def solve_roll(cm: ti.template(), search: ti.template(), p: ti.i32, y: ti.f64, y
                 th = cand
                 if bisect:
                     th = 0.5 * (lo + hi)
-            fv, rv, dv, iv, tv = roll_residual_range(cm, p, y, zc0, th, yaw, centre, half_now, ti.cast(half > 0, ti.i32))
+            fv, rv, dv, iv, tv = roll_residual_range(cm, p, y, zc0, th, yaw, centre, half_now, restrict)
             n_eval += 1
             feasible = dv[0] < BIG and dv[1] < BIG
             if feasible:
@@ -1984,10 +1984,13 @@ def kernel_static_contact(
         half = search.window_half
         if search.single_point == 1:
             half = 0  # single-point mode has no contact scan to make the global check
+        # The windowed search's table-range restriction, block skipping and candidate span also in
+        # its exhaustive re-solve (the same bits as without them: docs/geometry.md, "Windowed search").
+        restrict = ti.cast(half > 0, ti.i32)
         finished = 0
         for _attempt in range(2):  # the windowed search, then (rarely) the exhaustive one
             if finished == 0:
-                theta, status, n_eval, resid, d_fin, i_fin, t_fin = solve_roll(cm, search, p, y, yaw, half)
+                theta, status, n_eval, resid, d_fin, i_fin, t_fin = solve_roll(cm, search, p, y, yaw, half, restrict)
                 dl = d_fin[0]
                 dr = d_fin[1]
                 zc = zc0
@@ -2034,11 +2037,11 @@ def kernel_static_contact(
                                 write_contact(cm, contact_out, w, rf, 0, i_fin[k], t_fin[k], 0.0)
                                 count = 1
                                 scan = 0
-                            elif half > 0:
+                            elif restrict == 1:
                                 g_at = point_gap(cm, w, rf, i_fin[k], zc0, axle)
                                 thresh = ti.max(approach, g_at - dmin) + PRUNE_MARGIN
                                 lo, hi, i_global = candidate_span(cm, w, axle, dmin, approach, thresh)
-                                if i_global != i_fin[k]:
+                                if half > 0 and i_global != i_fin[k]:
                                     missed = 1
                                     scan = 0
                                 elif lo > hi:
