@@ -1098,27 +1098,22 @@ def side_contacts(cm: ti.template(), contact_out: ti.template(), w: ti.template(
     return count, overflow
 
 
-#: Margin [m] on the lookup-pruning threshold of :func:`candidate_span`: covers the rounding of the
+#: Margin [m] on the block-skipping threshold of :func:`span_contacts`: covers the rounding of the
 #: gaps (ulps of 1e-16 m at the wheel-centre height) many times over.
 PRUNE_MARGIN = 1.0e-9
 
 
 @ti.func
-def candidate_span(cm: ti.template(), w: ti.template(), axle: ti.template(), dmin: ti.f64, approach: ti.f64, thresh: ti.f64):
-    """The stretch of wheel points that decides :func:`side_contacts` of an undisplaced, unrolled
-    rail, and the discrete minimum of the distance function: (lo, hi, index of the minimum).
-    ``axle``: axle_direction(w.roll, w.yaw).
+def span_contacts(cm: ti.template(), contact_out: ti.template(), w: ti.template(), axle: ti.template(), dmin: ti.f64, approach: ti.f64, eps_s: ti.f64, thresh: ti.f64):
+    """:func:`side_contacts` of an undisplaced, unrolled rail over every wheel point, in one pass
+    that traces only the points that can matter, and the discrete minimum of the distance function:
+    (number of contacts, overflow flag, first index of the smallest gap). ``axle``:
+    axle_direction(w.roll, w.yaw).
 
-    One tight pass (no contact bookkeeping) over the points over the rail table (:func:`table_range`;
-    the others have gap BIG, which the registers start with) applies the eq 12 candidate test of
-    side_contacts (same expressions: local minimum, parabola, <= approach) to the gaps
-    g_i - dmin on a three-point register. lo is the last point before the first candidate whose
-    gap exceeds ``approach`` (0 if none), hi the first such point after the last candidate (n - 1
-    if none); lo > hi when there is no candidate. side_contacts over lo..hi then gives the result
-    of every point: a candidate's neighbours lie inside, every point between candidates too (eq 18
-    reads the largest gap between them), the points outside are no candidates and are read by no
-    candidate, and lo and hi themselves, whose outer neighbour side_contacts takes as absent, stay
-    no candidates because their gap exceeds approach (with no parabola, the refined gap is the gap).
+    The pass runs over the points over the rail table (:func:`table_range`; the others have gap
+    BIG, which the registers start with) with side_contacts' own expressions and cluster logic
+    (eq 10-19: local minimum, polished parabola <= approach, eq 18 against the largest gap between
+    candidates, eq 19, :func:`close_cluster`) on the gaps g_i - dmin.
 
     Block skipping: most points are not traced. For each block of M points (types.point_blocks)
     the pass enters, :func:`block_bound` bounds every point of its extended segment (its points,
@@ -1127,30 +1122,29 @@ def candidate_span(cm: ti.template(), w: ti.template(), axle: ti.template(), dmi
     >= the rail's height over that q range (z_top = GRID_ZMAX, else :func:`rail_max_over`), or B =
     :func:`block_gap_bound` - dmin (the wheel's deviation from its chord against the rail's from a
     line of the rolled chord's slope: tight where both run nearly parallel). A block with B >
-    ``thresh`` + BLOCK_MARGIN is skipped: its points enter the pass as points with
-    no rail below (gap BIG: no trace, no lookup). Against the pass that looks every point up (O),
+    ``thresh`` + BLOCK_MARGIN (thresh >= approach) is skipped: its points enter the pass as points
+    with no rail below (gap BIG: no trace, no lookup). Against side_contacts over every point (O),
     this pass (N) differs only at skipped points and their neighbours:
 
     * a skipped point i is no candidate in O: g_i - dmin > thresh >= approach, and its refined gap
       is the polished one (:func:`polished_minimum`), the gap of a point interpolated within half a
-      step of i, inside the segment, so > thresh as well; in N it is none either (gap BIG), and
-      both count it as "gap > approach" (last_high, hi);
+      step of i, inside the segment, so > thresh as well; in N it is none either (gap BIG);
     * a point next to a skipped block (beta M - 1 or beta M + M) lies in the segment: no candidate
       in O for the same reason; in N its neighbour is BIG, so it makes no parabola and its refined
-      gap is its own exact gap, > thresh: no candidate, "gap > approach" in both;
-    * every other point is tested on the same three exact gaps in both.
+      gap is its own exact gap, > thresh: no candidate in both;
+    * every other point is tested on the same three exact gaps in both;
+    * eq 18 reads only whether the largest gap between two consecutive candidates exceeds
+      approach: with a skipped point between them it does in O (> thresh) and in N (BIG).
 
-    So the candidates, lo and hi are the same. ``thresh`` is also >= g(i_fin) - dmin +
-    PRUNE_MARGIN, i_fin the minimum the roll iteration ended on, so every skipped point has a
-    larger gap than that one: the returned first index of the smallest gap over the looked-up
-    points is the discrete minimum over all points exactly when it is i_fin (the windowed roll
-    iteration's global check). Once point s - 1 has gap BIG and point s is skipped, the steps up
-    to the block's end only test points with gap BIG: the loop jumps there, setting last_high (and
-    hi, had no such point followed the last candidate yet) as those steps would.
-
-    (Before the block skipping, every point was traced and a rail lookup was pruned per point with
-    L_i = zc0 + pz_i - z_top - dmin and a slope bound U_i on the neighbours' gap differences; with
-    the blocks skipped nearly every traced point needed its lookup, so that pruning is gone.)
+    So the candidates, the clusters and every contact are those of O, which are those of
+    side_contacts over the span lo..hi that the windowed search used before (lo, hi: the points
+    with gap > approach next to the outermost candidates; outside, nothing is a candidate or read
+    by one). ``thresh`` is also >= g(i_fin) - dmin + PRUNE_MARGIN, i_fin the minimum the roll
+    iteration ended on, so every skipped point has a larger gap than that one: the returned first
+    index of the smallest gap over the traced points is the discrete minimum over all points
+    exactly when it is i_fin (the windowed roll iteration's global check). Once point s - 1 has gap
+    BIG and point s is skipped, the steps up to the block's end only test points with gap BIG
+    (no candidates; the largest gap between candidates becomes BIG): the loop jumps there.
     """
     p = w.p
     k = w.k
@@ -1164,14 +1158,16 @@ def candidate_span(cm: ti.template(), w: ti.template(), axle: ti.template(), dmi
     z_top = cm.grid[p, k, GRID_ZMAX]
     r_first, r_last = table_range(cm, w, axle)
     rf = unrolled_frame(cm, p, k)
-    first = -1
-    last = -1
-    lo = 0
-    hi = n - 1
-    last_high = ti.max(r_first - 1, 0)  # the last point so far whose gap exceeds approach
-    hi_found = 0
     g_min = BIG
     i_min = -1
+    count = 0
+    overflow = 0
+    have = 0
+    rep_i = 0
+    rep_t = 0.0
+    rep_gap = 0.0
+    rep_slope = 0.0
+    hump = -BIG
     g_prev2 = BIG
     g_prev = BIG
     m_blk = ti.cast(cm.blocks[p, k, 0, BLOCK_SIZE], ti.i32)
@@ -1213,47 +1209,64 @@ def candidate_span(cm: ti.template(), w: ti.template(), axle: ti.template(), dmi
             elif s >= 1 and g_prev >= BIG:
                 jump_to = ti.min(blk_hi, r_last) + 1
         if jump_to >= 0:
-            # steps s .. jump_to - 1 would test points s - 1 .. jump_to - 2, all with gap BIG
-            if last >= 0 and hi_found == 0:
-                hi = s - 1
-                hi_found = 1
-            last_high = jump_to - 2
+            # steps s .. jump_to - 1 would test points s - 1 .. jump_to - 2, all with gap BIG: no
+            # candidates, each raising the largest gap since the last candidate to BIG
+            hump = BIG
             g_prev2 = BIG
             g_prev = BIG
             s = jump_to
         else:
             i = s - 1
             if i >= 0:
+                # side_contacts' test of point i and its cluster logic, unchanged
+                close_now = 0
+                new_i = 0
+                new_t = 0.0
+                new_gap = 0.0
+                new_slope = 0.0
                 left_ok = (i == 0) or (g_prev <= g_prev2)
                 right_ok = (i == n - 1) or (g_prev < g_cur)
                 is_candidate = 0
+                t = 0.0
+                gref = g_prev
                 if left_ok and right_ok and g_prev < BIG:
-                    gref = g_prev
                     den = g_prev2 - 2.0 * g_prev + g_cur
                     if i > 0 and i < n - 1 and g_prev2 < BIG and g_cur < BIG and den > 0.0:
-                        gref, t_c = polished_minimum(cm, w, rf, i, 0.5 * (g_prev2 - g_cur) / den, g_prev, dmin, zc, axle)
+                        gref, t = polished_minimum(cm, w, rf, i, 0.5 * (g_prev2 - g_cur) / den, g_prev, dmin, zc, axle)
                     if gref <= approach:
                         is_candidate = 1
                 if is_candidate == 1:
-                    if first < 0:
-                        first = i
-                        lo = last_high
-                    last = i
-                    hi_found = 0
-                elif g_prev > approach:
-                    last_high = i
-                    if last >= 0 and hi_found == 0:
-                        hi = i
-                        hi_found = 1
+                    j = i + 1
+                    if t < 0.0:
+                        j = i - 1
+                    j = ti.min(ti.max(j, 0), n - 1)
+                    wt = ti.abs(t)
+                    slope = (1 - wt) * cm.wheel[p, k, i, WHEEL_SLOPE] + wt * cm.wheel[p, k, j, WHEEL_SLOPE]
+                    if have == 0:
+                        have = 1
+                        rep_i, rep_t, rep_gap, rep_slope = i, t, gref, slope
+                    else:
+                        sep18 = hump > approach
+                        sep19 = ti.abs(slope - rep_slope) >= eps_s
+                        if sep18 or sep19:
+                            close_now = 1
+                            new_i, new_t, new_gap, new_slope = i, t, gref, slope
+                        elif gref < rep_gap:
+                            rep_i, rep_t, rep_gap, rep_slope = i, t, gref, slope
+                    hump = -BIG
+                else:
+                    hump = ti.max(hump, g_prev)
+                if close_now == 1:
+                    count, ov = close_cluster(cm, contact_out, w, rf, count, rep_i, rep_t, rep_gap)
+                    overflow = ti.max(overflow, ov)
+                    rep_i, rep_t, rep_gap, rep_slope = new_i, new_t, new_gap, new_slope
             g_prev2 = g_prev
             g_prev = g_cur
             s += 1
-    if last >= 0 and hi_found == 0:
-        hi = ti.min(r_last + 1, n - 1)
-    if first < 0:
-        lo = 1
-        hi = 0
-    return lo, hi, i_min
+    if have == 1:
+        count, ov = close_cluster(cm, contact_out, w, rf, count, rep_i, rep_t, rep_gap)
+        overflow = ti.max(overflow, ov)
+    return count, overflow, i_min
 
 
 @ti.func
@@ -1965,10 +1978,12 @@ def kernel_static_contact(
 
     search.window_half = 0: the exhaustive search (every wheel point at every roll evaluation,
     :func:`side_contacts` over every point). > 0: the windowed search: solve_roll's windowed
-    iteration, then :func:`candidate_span`, whose discrete minimum over all points must be the one
-    the iteration ended on (the global check), and side_contacts over the span; a pose that fails
-    the check, or whose iteration did not end with status OK, is solved again exhaustively
-    (docs/geometry.md, "Windowed search").
+    iteration, then :func:`span_contacts` (side_contacts' contacts, tracing only the points that
+    can matter), whose discrete minimum over all points must be the one the iteration ended on (the
+    global check); a pose that fails the check, or whose iteration did not end with status OK, is
+    solved again exhaustively (the same roll iteration with half = 0, its table-range restriction
+    and block skipping kept, and span_contacts: the exhaustive search's bits; docs/geometry.md,
+    "Windowed search").
     """
     n_sets = cm.wheel.shape[0]
     n_app = approach_in.shape[0]
@@ -2023,9 +2038,9 @@ def kernel_static_contact(
                             )
                             distance_out[b, k, i] = g
                             distance_y_out[b, k, i] = y + py
-                    # What wheel_contacts does, with one call site of side_contacts for both searches
-                    # (compile time): the exhaustive search scans every point, the windowed one the
-                    # candidate span, after its global check.
+                    # What wheel_contacts does: the exhaustive search scans every point
+                    # (side_contacts), the windowed one (and its exhaustive re-solve) only the points
+                    # that matter (span_contacts: the same contacts), with its global check.
                     if missed == 0:
                         count = 0
                         overflow = 0
@@ -2038,23 +2053,22 @@ def kernel_static_contact(
                                 count = 1
                                 scan = 0
                             elif restrict == 1:
+                                # side_contacts over every point, tracing only those that matter
                                 g_at = point_gap(cm, w, rf, i_fin[k], zc0, axle)
                                 thresh = ti.max(approach, g_at - dmin) + PRUNE_MARGIN
-                                lo, hi, i_global = candidate_span(cm, w, axle, dmin, approach, thresh)
+                                count, overflow, i_global = span_contacts(cm, contact_out, w, axle, dmin, approach, search.eps_s, thresh)
+                                scan = 0
                                 if half > 0 and i_global != i_fin[k]:
                                     missed = 1
-                                    scan = 0
-                                elif lo > hi:
-                                    scan = 0
                             if scan == 1:
                                 count, overflow = side_contacts(cm, contact_out, w, rf, dmin, approach, search.eps_s, None, lo, hi)
-                                if half > 0:
-                                    # A local minimum whose polished value is below dmin (a contact
-                                    # gap < 0): the exhaustive side_minimum may take that basin
-                                    # (other_minimum), which a window did not see.
-                                    for c in range(MAX_CONTACTS):
-                                        if c < count and contact_out[b, k, c, C_GAP] < -PRUNE_MARGIN:
-                                            missed = 1
+                            if half > 0 and missed == 0:
+                                # A local minimum whose polished value is below dmin (a contact
+                                # gap < 0): the exhaustive side_minimum may take that basin
+                                # (other_minimum), which a window did not see.
+                                for c in range(MAX_CONTACTS):
+                                    if c < count and contact_out[b, k, c, C_GAP] < -PRUNE_MARGIN:
+                                        missed = 1
                         store_side_outputs(contact_out, side_out, w, count, overflow)
                 if missed == 1:
                     half = 0
