@@ -857,6 +857,13 @@ def side_minimum_range(cm: ti.template(), w: ti.template(), axle: ti.template(),
     m_blk = ti.cast(cm.blocks[p, k, 0, BLOCK_SIZE], ti.i32)
     b_f = ti.sqrt(axle[4])
     blk_hi = -1
+    # The gaps of points best_i - 1 and best_i + 1 where the pass has them as point_gap gives them
+    # (evaluated, or no rail below: BIG), for the parabola below; m1_ok: g_m1 is such a gap.
+    g_left = BIG
+    left_ok = 0
+    g_right = BIG
+    right_ok = 0
+    m1_ok = 0
     i = i_start
     while i <= i_end:
         skip_to = -1
@@ -875,26 +882,38 @@ def side_minimum_range(cm: ti.template(), w: ti.template(), axle: ti.template(),
             else:
                 g_m2 = g_m1
             g_m1 = BIG
+            m1_ok = 0
             i = skip_to + 1
         else:
             px, py, pz, ok = tracing_point(cm.wheel[p, k, i, WHEEL_ETA], cm.wheel[p, k, i, WHEEL_R], cm.wheel[p, k, i, WHEEL_TAND], axle)
             q = sign * (y + py - 0.0)
             s = (q - q_lo) * inv_dq
             g_i = BIG
-            if ok and s >= 0.0 and s <= s_hi and zc + pz - z_top < best:
-                zr, inside = rail_z(cm, p, k, q)
-                g = zc + pz - (zr + 0.0)
-                if inside:
-                    g_i = g
-                if inside and g < best:
-                    best = g
-                    best_i = i
-                    best_q = q
+            exact = 1  # g_i is point_gap's value (the same expressions; BIG without a rail below)
+            if ok and s >= 0.0 and s <= s_hi:
+                if zc + pz - z_top < best:
+                    zr, inside = rail_z(cm, p, k, q)
+                    g = zc + pz - (zr + 0.0)
+                    if inside:
+                        g_i = g
+                    if inside and g < best:
+                        best = g
+                        best_i = i
+                        best_q = q
+                        g_left = g_m1
+                        left_ok = m1_ok
+                        right_ok = 0
+                else:
+                    exact = 0  # pruned: its gap is not known
+            if best < BIG and i == best_i + 1:
+                g_right = g_i
+                right_ok = exact
             r, r_ti, found = stencil_minimum(g_m2, g_m1, g_i)
             if found == 1 and r < r_best:
                 r_best, r_i, r_t, r_g, r_q = r, i - 1, r_ti, g_m1, q_m1
             g_m2 = g_m1
             g_m1 = g_i
+            m1_ok = exact
             q_m1 = q
             i += 1
     edge = 0
@@ -914,8 +933,11 @@ def side_minimum_range(cm: ti.template(), w: ti.template(), axle: ti.template(),
     t = 0.0
     rf = unrolled_frame(cm, p, k)
     if best < BIG and best_i > 0 and best_i < n - 1:
-        g_left = point_gap(cm, w, rf, best_i - 1, zc, axle)
-        g_right = point_gap(cm, w, rf, best_i + 1, zc, axle)
+        # the neighbours' gaps: from the pass where it has them (windowed search), else traced
+        if restrict == 0 or left_ok == 0:
+            g_left = point_gap(cm, w, rf, best_i - 1, zc, axle)
+        if restrict == 0 or right_ok == 0:
+            g_right = point_gap(cm, w, rf, best_i + 1, zc, axle)
         den = g_left - 2.0 * best + g_right
         if g_left < BIG and g_right < BIG and den > 0.0:
             dmin, t = polished_minimum(cm, w, rf, best_i, 0.5 * (g_left - g_right) / den, best, 0.0, zc, axle)
