@@ -236,8 +236,8 @@ class DeviceContactModel:
             (window_slope_near), for the window's per-point rescan rule.
         yaw_sens: (P, 2, n) per wheel point the bound K of how fast its tracing point moves with
             yaw (window_yaw_sensitivity), for the same rule.
-        blocks: (P, 2, nb, BLOCK_NCOL) per block of wheel points the ranges of eta, R and |tan
-            delta| (point_blocks), for the static search's block skipping.
+        blocks: (P, 2, nb + nc, BLOCK_NCOL) per block of wheel points, then per coarse block, the
+            ranges of eta, R and |tan delta| (point_blocks), for the static search's block skipping.
         rail_max: (P, 2, 3, L, nt) range-maximum (sparse) tables of the rail cells' highest
             points and slopes (rail_range_max), for the same.
         kalker: (2, 4, 10, 3) Kalker's coefficient table (mechanics.kalker.KALKER_TABLE).
@@ -395,9 +395,16 @@ def block_size(n_points: int) -> int:
     return int(min(64, max(4, m)))
 
 
+#: Fine blocks per coarse block of point_blocks (the static search first tests the coarse block).
+COARSE_BLOCKS = 4
+
+
 def point_blocks(model) -> np.ndarray:
-    """(P, 2, nb, BLOCK_NCOL) per block b of wheel points (points bM .. bM + M - 1, M =
-    block_size(n), nb = ceil(n / M)): the ranges of eta, R and |tan delta| over the extended
+    """(P, 2, nb + nc, BLOCK_NCOL): rows 0 .. nb - 1 per block b of wheel points (points bM .. bM +
+    M - 1, M = block_size(n), nb = ceil(n / M)), then rows nb .. nb + nc - 1 per coarse block c of
+    M_c = COARSE_BLOCKS M points (points c M_c .. c M_c + M_c - 1, nc = ceil(n / M_c)), each row
+    with its own size in BLOCK_SIZE (the static search tests a coarse block first and skips it
+    whole, else its fine blocks). Per row: the ranges of eta, R and |tan delta| over the extended
     segment of points bM - 2 .. bM + M + 1 (clamped to the profile), and everything between them:
     eta and tan delta of an interpolated point are convex combinations of two neighbours'; its
     radius (geometry._kernels.hermite_radius) h00 R_i + h01 R_j + d (h10 t_i + h11 t_j), with
@@ -409,10 +416,16 @@ def point_blocks(model) -> np.ndarray:
     (the h01 - s = -s (1 - s)(1 - 2 s) of the linear eta folded in), within d max(|t_i - c|, |t_j -
     c|) / 4 of [min D, max D]. geometry._kernels.block_bound and block_gap_bound turn a row into
     bounds of the tracing points and gaps at a pose."""
+    n = model.wheel.shape[2]
+    m = block_size(n)
+    return np.concatenate([_point_block_rows(model, m), _point_block_rows(model, COARSE_BLOCKS * m)], axis=2)
+
+
+def _point_block_rows(model, m: int) -> np.ndarray:
+    """point_blocks' rows for blocks of m points."""
     from taichi_wr.layout import WHEEL_ETA, WHEEL_R, WHEEL_TAND  # noqa: PLC0415
 
     n_sets, _, n = model.wheel.shape[:3]
-    m = block_size(n)
     nb = (n + m - 1) // m
     out = np.zeros((n_sets, 2, nb, BLOCK_NCOL))
     for p in range(n_sets):

@@ -148,12 +148,12 @@ def test_csv_writer_gives_the_bytes_of_the_row_writer(manchester_300, tmp_path):
 @pytest.mark.parametrize("case", ["manchester_300", "worn"])
 def test_block_tables_bound_the_points_they_stand_for(case, manchester_300):
     """The block skipping's tables (types.point_blocks, rail_range_max): every point of a block's
-    extended segment, interpolated ones included (eta, tan delta linear, R Hermite as
+    (fine or coarse) extended segment, interpolated ones included (eta, tan delta linear, R Hermite as
     hermite_radius), lies within its row's ranges; the sparse tables give the largest cell value
     over any cell range, and the cell values bound the rail's cubics and their slopes."""
     from taichi_wr.layout import GRID_DQ, GRID_N, RAIL_C2, RAIL_C3, RAIL_DZDQ, RAIL_Z
     from taichi_wr.types import (BLOCK_CHORD, BLOCK_DEV_HI, BLOCK_DEV_LO, BLOCK_ETA_HI, BLOCK_ETA_LO, BLOCK_R_HI,
-                                 BLOCK_R_LO, BLOCK_SIZE, BLOCK_TAND, point_blocks, rail_cell_max, rail_cell_slopes,
+                                 BLOCK_R_LO, BLOCK_SIZE, BLOCK_TAND, COARSE_BLOCKS, point_blocks, rail_cell_max, rail_cell_slopes,
                                  rail_range_max)
 
     model = manchester_300 if case == "manchester_300" else worn_model()
@@ -169,9 +169,14 @@ def test_block_tables_bound_the_points_they_stand_for(case, manchester_300):
         h_t = (1 - s) * t[:-1] + s * t[1:]
         h_r = ((2 * s**3 - 3 * s**2 + 1) * r[:-1] + (s**3 - 2 * s**2 + s) * d * t[:-1]
                + (3 * s**2 - 2 * s**3) * r[1:] + (s**3 - s**2) * d * t[1:])
-        for b in range(blocks.shape[2]):
-            row = blocks[0, k, b]
-            a, e = max(b * m - 2, 0), min(b * m + m + 1, n - 1)
+        nb = (n + m - 1) // m
+        assert blocks.shape[2] == nb + (n + COARSE_BLOCKS * m - 1) // (COARSE_BLOCKS * m)
+        for row_index in range(blocks.shape[2]):
+            row = blocks[0, k, row_index]
+            # the fine blocks of m points, then the coarse ones of COARSE_BLOCKS m
+            b, mb = (row_index, m) if row_index < nb else (row_index - nb, COARSE_BLOCKS * m)
+            assert int(row[BLOCK_SIZE]) == mb
+            a, e = max(b * mb - 2, 0), min(b * mb + mb + 1, n - 1)
             pe, pr, pt = h_eta[:, a:e].ravel(), h_r[:, a:e].ravel(), h_t[:, a:e].ravel()
             assert row[BLOCK_ETA_LO] <= pe.min() + 1e-15 and pe.max() <= row[BLOCK_ETA_HI] + 1e-15
             assert row[BLOCK_R_LO] <= pr.min() and pr.max() <= row[BLOCK_R_HI]

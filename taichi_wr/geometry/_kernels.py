@@ -826,7 +826,10 @@ def side_minimum_range(cm: ti.template(), w: ti.template(), axle: ti.template(),
     its points (pz_i >= pz_lo + BLOCK_MARGIN, floating-point addition being monotone), so each of
     them has g_i = BIG, changes neither best nor, having no finite stencil, the lowest-parabola
     minimum; skipping them leaves the registers as those points would (g_m1 = BIG, g_m2 = BIG
-    after two or more): the same bits, untraced.
+    after two or more): the same bits, untraced. A coarse block (COARSE_BLOCKS fine ones) is tested
+    the same way first, when the pass enters it. The gaps of the minimum's neighbours, which the
+    parabola needs, are taken from the pass where it evaluated them (or found no rail below them):
+    point_gap's own expressions, the same bits; traced again only where they were pruned.
     """
     p = w.p
     k = w.k
@@ -855,8 +858,11 @@ def side_minimum_range(cm: ti.template(), w: ti.template(), axle: ti.template(),
     r_g = BIG
     r_q = 0.0
     m_blk = ti.cast(cm.blocks[p, k, 0, BLOCK_SIZE], ti.i32)
+    c_first = (n + m_blk - 1) // m_blk  # the first coarse row
+    m_crs = ti.cast(cm.blocks[p, k, c_first, BLOCK_SIZE], ti.i32)
     b_f = ti.sqrt(axle[4])
     blk_hi = -1
+    crs_hi = -1
     # The gaps of points best_i - 1 and best_i + 1 where the pass has them as point_gap gives them
     # (evaluated, or no rail below: BIG), for the parabola below; m1_ok: g_m1 is such a gap.
     g_left = BIG
@@ -867,7 +873,15 @@ def side_minimum_range(cm: ti.template(), w: ti.template(), axle: ti.template(),
     i = i_start
     while i <= i_end:
         skip_to = -1
-        if restrict == 1 and i > blk_hi:
+        if restrict == 1 and i > crs_hi:
+            # the coarse block first (types.point_blocks: its bound holds for every fine one's points)
+            gamma = i // m_crs
+            crs_hi = gamma * m_crs + m_crs - 1
+            if best < BIG:
+                if zc + block_pz_lo(cm, w, axle, c_first + gamma, b_f) - z_top >= best:
+                    skip_to = ti.min(crs_hi, i_end)
+                    blk_hi = crs_hi
+        if restrict == 1 and i > blk_hi and skip_to < 0:
             # Block skipping (windowed search only): a block whose every point the pruning below
             # would leave unevaluated (gap BIG) is stepped over untraced.
             beta = i // m_blk
@@ -1145,7 +1159,10 @@ def span_contacts(cm: ti.template(), contact_out: ti.template(), w: ti.template(
     :func:`block_gap_bound` - dmin (the wheel's deviation from its chord against the rail's from a
     line of the rolled chord's slope: tight where both run nearly parallel). A block with B >
     ``thresh`` + BLOCK_MARGIN (thresh >= approach) is skipped: its points enter the pass as points
-    with no rail below (gap BIG: no trace, no lookup). Against side_contacts over every point (O),
+    with no rail below (gap BIG: no trace, no lookup). A coarse block (COARSE_BLOCKS fine ones, its
+    own row of point_blocks) is tested first, by the first of these bounds only; skipped, it is a
+    block like the others (its extended segment holds its points, two more on each side and the
+    interpolated ones). Against side_contacts over every point (O),
     this pass (N) differs only at skipped points and their neighbours:
 
     * a skipped point i is no candidate in O: g_i - dmin > thresh >= approach, and its refined gap
@@ -1193,8 +1210,11 @@ def span_contacts(cm: ti.template(), contact_out: ti.template(), w: ti.template(
     g_prev2 = BIG
     g_prev = BIG
     m_blk = ti.cast(cm.blocks[p, k, 0, BLOCK_SIZE], ti.i32)
+    c_first = (n + m_blk - 1) // m_blk  # the first coarse row
+    m_crs = ti.cast(cm.blocks[p, k, c_first, BLOCK_SIZE], ti.i32)
     b_f = ti.sqrt(axle[4])
     blk_hi = -1
+    crs_hi = -1
     blk_skip = 0
     # Step s gives the gap of point s and tests point s - 1.
     s = r_first
@@ -1202,7 +1222,17 @@ def span_contacts(cm: ti.template(), contact_out: ti.template(), w: ti.template(
         g_cur = BIG
         jump_to = -1
         if s <= r_last:
-            if s > blk_hi:
+            crs_skip = 0
+            if s > crs_hi:
+                # the coarse block first (its extended segment holds every fine one's): skipped
+                # by the cheapest bound, all its fine blocks are
+                gamma = s // m_crs
+                crs_hi = gamma * m_crs + m_crs - 1
+                if zc + block_pz_lo(cm, w, axle, c_first + gamma, b_f) - dmin - z_top > thresh + BLOCK_MARGIN:
+                    crs_skip = 1
+                    blk_skip = 1
+                    blk_hi = crs_hi
+            if s > blk_hi and crs_skip == 0:
                 beta = s // m_blk
                 blk_hi = beta * m_blk + m_blk - 1
                 pz_lo, blk_qlo, blk_qhi = block_bound(cm, w, axle, beta, b_f)
