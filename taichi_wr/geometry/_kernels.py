@@ -961,10 +961,10 @@ def side_minimum_range(cm: ti.template(), w: ti.template(), axle: ti.template(),
 
 @ti.func
 def exhaustive_minimum(cm: ti.template(), w: ti.template(), axle: ti.template(), lo: ti.i32, hi: ti.i32, restrict: ti.i32):
-    """:func:`side_minimum_range` as the exhaustive search runs it (restrict = 0), kept apart with
-    the code it had before the windowed search's neighbour bookkeeping and coarse blocks (the same
-    bits, and the exhaustive search's speed unchanged: with that bookkeeping in its loop the
-    exhaustive search ran 35 % slower)."""
+    """:func:`side_minimum_range` as the exhaustive search runs it (restrict = 0): the code it had
+    before the windowed search's neighbour bookkeeping and coarse blocks, kept apart so that the
+    exhaustive search (the reference the windowed one is timed against) runs its unchanged loop
+    (the same bits; with the windowed loop it measured up to 35 % slower, docs/validation.md)."""
     p = w.p
     k = w.k
     y = w.y
