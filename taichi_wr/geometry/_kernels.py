@@ -1529,6 +1529,9 @@ def solve_roll(cm: ti.template(), search: ti.template(), p: ti.i32, y: ti.f64, y
     later one searches each wheel's minimum within +-half points of where the last feasible
     evaluation found it (:func:`roll_residual_range`; the whole wheel again when the minimum
     reaches the window's edge). half = 0: every point at every evaluation (the exhaustive search).
+    ``restrict`` = 1 (the windowed search and its re-solve): each minimum search by
+    :func:`side_minimum_range` with the table-range restriction and block skipping; 0 (the
+    exhaustive search): by :func:`exhaustive_minimum`. The same bits either way.
 
     Returns (theta, status, evaluations, |residual|, dmin (2,), index (2,), t (2,)).
     """
@@ -2159,7 +2162,7 @@ def kernel_static_contact(
         half = search.window_half
         if search.single_point == 1:
             half = 0  # single-point mode has no contact scan to make the global check
-        # The windowed search's table-range restriction, block skipping and candidate span also in
+        # The windowed search's table-range restriction, block skipping and span_contacts also in
         # its exhaustive re-solve (the same bits as without them: docs/geometry.md, "Windowed search").
         restrict = ti.cast(half > 0, ti.i32)
         finished = 0
