@@ -826,8 +826,145 @@ def side_minimum_range(cm: ti.template(), w: ti.template(), axle: ti.template(),
     its points (pz_i >= pz_lo + BLOCK_MARGIN, floating-point addition being monotone), so each of
     them has g_i = BIG, changes neither best nor, having no finite stencil, the lowest-parabola
     minimum; skipping them leaves the registers as those points would (g_m1 = BIG, g_m2 = BIG
-    after two or more): the same bits, untraced.
+    after two or more): the same bits, untraced. A coarse block (COARSE_BLOCKS fine ones) is tested
+    the same way first, when the pass enters it. The gaps of the minimum's neighbours, which the
+    parabola needs, are taken from the pass where it evaluated them (or found no rail below them):
+    point_gap's own expressions, the same bits; traced again only where they were pruned.
     """
+    p = w.p
+    k = w.k
+    y = w.y
+    zc = w.zc0
+    n = cm.wheel.shape[2]
+    z_top = cm.grid[p, k, GRID_ZMAX]
+    q_lo = cm.grid[p, k, GRID_Q0]
+    inv_dq = 1.0 / cm.grid[p, k, GRID_DQ]
+    s_hi = cm.grid[p, k, GRID_N] - 1.0
+    sign = side_sign(k)
+    best = BIG
+    best_i = 0
+    best_q = 0.0
+    i_start = lo
+    i_end = hi
+    if restrict == 1 and lo == 0 and hi == n - 1:
+        i_start, i_end = table_range(cm, w, axle)
+    # the lowest-parabola local minimum among the evaluated stencils (as in side_minimum)
+    g_m2 = BIG
+    g_m1 = BIG
+    q_m1 = 0.0
+    r_best = BIG
+    r_i = -1
+    r_t = 0.0
+    r_g = BIG
+    r_q = 0.0
+    m_blk = ti.cast(cm.blocks[p, k, 0, BLOCK_SIZE], ti.i32)
+    c_first = (n + m_blk - 1) // m_blk  # the first coarse row
+    m_crs = ti.cast(cm.blocks[p, k, c_first, BLOCK_SIZE], ti.i32)
+    b_f = ti.sqrt(axle[4])
+    blk_hi = -1
+    crs_hi = -1
+    # The gaps of points best_i - 1 and best_i + 1 where the pass has them as point_gap gives them
+    # (evaluated, or no rail below: BIG), for the parabola below; m1_ok: g_m1 is such a gap.
+    g_left = BIG
+    left_ok = 0
+    g_right = BIG
+    right_ok = 0
+    m1_ok = 0
+    i = i_start
+    while i <= i_end:
+        skip_to = -1
+        if restrict == 1 and i > crs_hi:
+            # the coarse block first (types.point_blocks: its bound holds for every fine one's points)
+            gamma = i // m_crs
+            crs_hi = gamma * m_crs + m_crs - 1
+            if best < BIG:
+                if zc + block_pz_lo(cm, w, axle, c_first + gamma, b_f) - z_top >= best:
+                    skip_to = ti.min(crs_hi, i_end)
+                    blk_hi = crs_hi
+        if restrict == 1 and i > blk_hi and skip_to < 0:
+            # Block skipping (windowed search only): a block whose every point the pruning below
+            # would leave unevaluated (gap BIG) is stepped over untraced.
+            beta = i // m_blk
+            blk_hi = beta * m_blk + m_blk - 1
+            if best < BIG:
+                if zc + block_pz_lo(cm, w, axle, beta, b_f) - z_top >= best:
+                    skip_to = ti.min(blk_hi, i_end)
+        if skip_to >= 0:
+            # what the points i..skip_to do to the registers: g_i = BIG, no stencil minimum
+            if skip_to > i:
+                g_m2 = BIG
+            else:
+                g_m2 = g_m1
+            g_m1 = BIG
+            m1_ok = 0
+            i = skip_to + 1
+        else:
+            px, py, pz, ok = tracing_point(cm.wheel[p, k, i, WHEEL_ETA], cm.wheel[p, k, i, WHEEL_R], cm.wheel[p, k, i, WHEEL_TAND], axle)
+            q = sign * (y + py - 0.0)
+            s = (q - q_lo) * inv_dq
+            g_i = BIG
+            exact = 1  # g_i is point_gap's value (the same expressions; BIG without a rail below)
+            if ok and s >= 0.0 and s <= s_hi:
+                if zc + pz - z_top < best:
+                    zr, inside = rail_z(cm, p, k, q)
+                    g = zc + pz - (zr + 0.0)
+                    if inside:
+                        g_i = g
+                    if inside and g < best:
+                        best = g
+                        best_i = i
+                        best_q = q
+                        g_left = g_m1
+                        left_ok = m1_ok
+                        right_ok = 0
+                else:
+                    exact = 0  # pruned: its gap is not known
+            if best < BIG and i == best_i + 1:
+                g_right = g_i
+                right_ok = exact
+            r, r_ti, found = stencil_minimum(g_m2, g_m1, g_i)
+            if found == 1 and r < r_best:
+                r_best, r_i, r_t, r_g, r_q = r, i - 1, r_ti, g_m1, q_m1
+            g_m2 = g_m1
+            g_m1 = g_i
+            m1_ok = exact
+            q_m1 = q
+            i += 1
+    edge = 0
+    if lo > 0 or hi < n - 1:
+        if best >= BIG:
+            edge = 3
+        elif best_i == lo and lo > 0:
+            edge = 1
+        elif best_i == hi and hi < n - 1:
+            edge = 2
+    if best < BIG:
+        s = (best_q - q_lo) * inv_dq
+        if best_i == 0 or best_i == n - 1 or s < 1.0 or s > s_hi - 1.0:
+            best = BIG
+            best_i = 0
+    dmin = best
+    t = 0.0
+    rf = unrolled_frame(cm, p, k)
+    if best < BIG and best_i > 0 and best_i < n - 1:
+        # the neighbours' gaps: from the pass where it has them (windowed search), else traced
+        if restrict == 0 or left_ok == 0:
+            g_left = point_gap(cm, w, rf, best_i - 1, zc, axle)
+        if restrict == 0 or right_ok == 0:
+            g_right = point_gap(cm, w, rf, best_i + 1, zc, axle)
+        den = g_left - 2.0 * best + g_right
+        if g_left < BIG and g_right < BIG and den > 0.0:
+            dmin, t = polished_minimum(cm, w, rf, best_i, 0.5 * (g_left - g_right) / den, best, 0.0, zc, axle)
+    dmin, best_i, t = other_minimum(cm, w, rf, dmin, best_i, t, r_i, r_t, r_g, r_q, zc, axle)
+    return dmin, best_i, t, edge
+
+
+@ti.func
+def exhaustive_minimum(cm: ti.template(), w: ti.template(), axle: ti.template(), lo: ti.i32, hi: ti.i32, restrict: ti.i32):
+    """:func:`side_minimum_range` as the exhaustive search runs it (restrict = 0): the code it had
+    before the windowed search's neighbour bookkeeping and coarse blocks, kept apart so that the
+    exhaustive search (the reference the windowed one is timed against) runs its unchanged loop
+    (the same bits; with the windowed loop it measured up to 35 % slower, docs/validation.md)."""
     p = w.p
     k = w.k
     y = w.y
@@ -1098,27 +1235,22 @@ def side_contacts(cm: ti.template(), contact_out: ti.template(), w: ti.template(
     return count, overflow
 
 
-#: Margin [m] on the lookup-pruning threshold of :func:`candidate_span`: covers the rounding of the
+#: Margin [m] on the block-skipping threshold of :func:`span_contacts`: covers the rounding of the
 #: gaps (ulps of 1e-16 m at the wheel-centre height) many times over.
 PRUNE_MARGIN = 1.0e-9
 
 
 @ti.func
-def candidate_span(cm: ti.template(), w: ti.template(), axle: ti.template(), dmin: ti.f64, approach: ti.f64, thresh: ti.f64):
-    """The stretch of wheel points that decides :func:`side_contacts` of an undisplaced, unrolled
-    rail, and the discrete minimum of the distance function: (lo, hi, index of the minimum).
-    ``axle``: axle_direction(w.roll, w.yaw).
+def span_contacts(cm: ti.template(), contact_out: ti.template(), w: ti.template(), axle: ti.template(), dmin: ti.f64, approach: ti.f64, eps_s: ti.f64, thresh: ti.f64):
+    """:func:`side_contacts` of an undisplaced, unrolled rail over every wheel point, in one pass
+    that traces only the points that can matter, and the discrete minimum of the distance function:
+    (number of contacts, overflow flag, first index of the smallest gap). ``axle``:
+    axle_direction(w.roll, w.yaw).
 
-    One tight pass (no contact bookkeeping) over the points over the rail table (:func:`table_range`;
-    the others have gap BIG, which the registers start with) applies the eq 12 candidate test of
-    side_contacts (same expressions: local minimum, parabola, <= approach) to the gaps
-    g_i - dmin on a three-point register. lo is the last point before the first candidate whose
-    gap exceeds ``approach`` (0 if none), hi the first such point after the last candidate (n - 1
-    if none); lo > hi when there is no candidate. side_contacts over lo..hi then gives the result
-    of every point: a candidate's neighbours lie inside, every point between candidates too (eq 18
-    reads the largest gap between them), the points outside are no candidates and are read by no
-    candidate, and lo and hi themselves, whose outer neighbour side_contacts takes as absent, stay
-    no candidates because their gap exceeds approach (with no parabola, the refined gap is the gap).
+    The pass runs over the points over the rail table (:func:`table_range`; the others have gap
+    BIG, which the registers start with) with side_contacts' own expressions and cluster logic
+    (eq 10-19: local minimum, polished parabola <= approach, eq 18 against the largest gap between
+    candidates, eq 19, :func:`close_cluster`) on the gaps g_i - dmin.
 
     Block skipping: most points are not traced. For each block of M points (types.point_blocks)
     the pass enters, :func:`block_bound` bounds every point of its extended segment (its points,
@@ -1127,30 +1259,32 @@ def candidate_span(cm: ti.template(), w: ti.template(), axle: ti.template(), dmi
     >= the rail's height over that q range (z_top = GRID_ZMAX, else :func:`rail_max_over`), or B =
     :func:`block_gap_bound` - dmin (the wheel's deviation from its chord against the rail's from a
     line of the rolled chord's slope: tight where both run nearly parallel). A block with B >
-    ``thresh`` + BLOCK_MARGIN is skipped: its points enter the pass as points with
-    no rail below (gap BIG: no trace, no lookup). Against the pass that looks every point up (O),
+    ``thresh`` + BLOCK_MARGIN (thresh >= approach) is skipped: its points enter the pass as points
+    with no rail below (gap BIG: no trace, no lookup). A coarse block (COARSE_BLOCKS fine ones, its
+    own row of point_blocks) is tested first, by the first of these bounds only; skipped, it is a
+    block like the others (its extended segment holds its points, two more on each side and the
+    interpolated ones). Against side_contacts over every point (O),
     this pass (N) differs only at skipped points and their neighbours:
 
     * a skipped point i is no candidate in O: g_i - dmin > thresh >= approach, and its refined gap
       is the polished one (:func:`polished_minimum`), the gap of a point interpolated within half a
-      step of i, inside the segment, so > thresh as well; in N it is none either (gap BIG), and
-      both count it as "gap > approach" (last_high, hi);
+      step of i, inside the segment, so > thresh as well; in N it is none either (gap BIG);
     * a point next to a skipped block (beta M - 1 or beta M + M) lies in the segment: no candidate
       in O for the same reason; in N its neighbour is BIG, so it makes no parabola and its refined
-      gap is its own exact gap, > thresh: no candidate, "gap > approach" in both;
-    * every other point is tested on the same three exact gaps in both.
+      gap is its own exact gap, > thresh: no candidate in both;
+    * every other point is tested on the same three exact gaps in both;
+    * eq 18 reads only whether the largest gap between two consecutive candidates exceeds
+      approach: with a skipped point between them it does in O (> thresh) and in N (BIG).
 
-    So the candidates, lo and hi are the same. ``thresh`` is also >= g(i_fin) - dmin +
-    PRUNE_MARGIN, i_fin the minimum the roll iteration ended on, so every skipped point has a
-    larger gap than that one: the returned first index of the smallest gap over the looked-up
-    points is the discrete minimum over all points exactly when it is i_fin (the windowed roll
-    iteration's global check). Once point s - 1 has gap BIG and point s is skipped, the steps up
-    to the block's end only test points with gap BIG: the loop jumps there, setting last_high (and
-    hi, had no such point followed the last candidate yet) as those steps would.
-
-    (Before the block skipping, every point was traced and a rail lookup was pruned per point with
-    L_i = zc0 + pz_i - z_top - dmin and a slope bound U_i on the neighbours' gap differences; with
-    the blocks skipped nearly every traced point needed its lookup, so that pruning is gone.)
+    So the candidates, the clusters and every contact are those of O, which are those of
+    side_contacts over the span lo..hi that the windowed search used before (lo, hi: the points
+    with gap > approach next to the outermost candidates; outside, nothing is a candidate or read
+    by one). ``thresh`` is also >= g(i_fin) - dmin + PRUNE_MARGIN, i_fin the minimum the roll
+    iteration ended on, so every skipped point has a larger gap than that one: the returned first
+    index of the smallest gap over the traced points is the discrete minimum over all points
+    exactly when it is i_fin (the windowed roll iteration's global check). Once point s - 1 has gap
+    BIG and point s is skipped, the steps up to the block's end only test points with gap BIG
+    (no candidates; the largest gap between candidates becomes BIG): the loop jumps there.
     """
     p = w.p
     k = w.k
@@ -1164,19 +1298,24 @@ def candidate_span(cm: ti.template(), w: ti.template(), axle: ti.template(), dmi
     z_top = cm.grid[p, k, GRID_ZMAX]
     r_first, r_last = table_range(cm, w, axle)
     rf = unrolled_frame(cm, p, k)
-    first = -1
-    last = -1
-    lo = 0
-    hi = n - 1
-    last_high = ti.max(r_first - 1, 0)  # the last point so far whose gap exceeds approach
-    hi_found = 0
     g_min = BIG
     i_min = -1
+    count = 0
+    overflow = 0
+    have = 0
+    rep_i = 0
+    rep_t = 0.0
+    rep_gap = 0.0
+    rep_slope = 0.0
+    hump = -BIG
     g_prev2 = BIG
     g_prev = BIG
     m_blk = ti.cast(cm.blocks[p, k, 0, BLOCK_SIZE], ti.i32)
+    c_first = (n + m_blk - 1) // m_blk  # the first coarse row
+    m_crs = ti.cast(cm.blocks[p, k, c_first, BLOCK_SIZE], ti.i32)
     b_f = ti.sqrt(axle[4])
     blk_hi = -1
+    crs_hi = -1
     blk_skip = 0
     # Step s gives the gap of point s and tests point s - 1.
     s = r_first
@@ -1184,7 +1323,17 @@ def candidate_span(cm: ti.template(), w: ti.template(), axle: ti.template(), dmi
         g_cur = BIG
         jump_to = -1
         if s <= r_last:
-            if s > blk_hi:
+            crs_skip = 0
+            if s > crs_hi:
+                # the coarse block first (its extended segment holds every fine one's): skipped
+                # by the cheapest bound, all its fine blocks are
+                gamma = s // m_crs
+                crs_hi = gamma * m_crs + m_crs - 1
+                if zc + block_pz_lo(cm, w, axle, c_first + gamma, b_f) - dmin - z_top > thresh + BLOCK_MARGIN:
+                    crs_skip = 1
+                    blk_skip = 1
+                    blk_hi = crs_hi
+            if s > blk_hi and crs_skip == 0:
                 beta = s // m_blk
                 blk_hi = beta * m_blk + m_blk - 1
                 pz_lo, blk_qlo, blk_qhi = block_bound(cm, w, axle, beta, b_f)
@@ -1213,47 +1362,64 @@ def candidate_span(cm: ti.template(), w: ti.template(), axle: ti.template(), dmi
             elif s >= 1 and g_prev >= BIG:
                 jump_to = ti.min(blk_hi, r_last) + 1
         if jump_to >= 0:
-            # steps s .. jump_to - 1 would test points s - 1 .. jump_to - 2, all with gap BIG
-            if last >= 0 and hi_found == 0:
-                hi = s - 1
-                hi_found = 1
-            last_high = jump_to - 2
+            # steps s .. jump_to - 1 would test points s - 1 .. jump_to - 2, all with gap BIG: no
+            # candidates, each raising the largest gap since the last candidate to BIG
+            hump = BIG
             g_prev2 = BIG
             g_prev = BIG
             s = jump_to
         else:
             i = s - 1
             if i >= 0:
+                # side_contacts' test of point i and its cluster logic, unchanged
+                close_now = 0
+                new_i = 0
+                new_t = 0.0
+                new_gap = 0.0
+                new_slope = 0.0
                 left_ok = (i == 0) or (g_prev <= g_prev2)
                 right_ok = (i == n - 1) or (g_prev < g_cur)
                 is_candidate = 0
+                t = 0.0
+                gref = g_prev
                 if left_ok and right_ok and g_prev < BIG:
-                    gref = g_prev
                     den = g_prev2 - 2.0 * g_prev + g_cur
                     if i > 0 and i < n - 1 and g_prev2 < BIG and g_cur < BIG and den > 0.0:
-                        gref, t_c = polished_minimum(cm, w, rf, i, 0.5 * (g_prev2 - g_cur) / den, g_prev, dmin, zc, axle)
+                        gref, t = polished_minimum(cm, w, rf, i, 0.5 * (g_prev2 - g_cur) / den, g_prev, dmin, zc, axle)
                     if gref <= approach:
                         is_candidate = 1
                 if is_candidate == 1:
-                    if first < 0:
-                        first = i
-                        lo = last_high
-                    last = i
-                    hi_found = 0
-                elif g_prev > approach:
-                    last_high = i
-                    if last >= 0 and hi_found == 0:
-                        hi = i
-                        hi_found = 1
+                    j = i + 1
+                    if t < 0.0:
+                        j = i - 1
+                    j = ti.min(ti.max(j, 0), n - 1)
+                    wt = ti.abs(t)
+                    slope = (1 - wt) * cm.wheel[p, k, i, WHEEL_SLOPE] + wt * cm.wheel[p, k, j, WHEEL_SLOPE]
+                    if have == 0:
+                        have = 1
+                        rep_i, rep_t, rep_gap, rep_slope = i, t, gref, slope
+                    else:
+                        sep18 = hump > approach
+                        sep19 = ti.abs(slope - rep_slope) >= eps_s
+                        if sep18 or sep19:
+                            close_now = 1
+                            new_i, new_t, new_gap, new_slope = i, t, gref, slope
+                        elif gref < rep_gap:
+                            rep_i, rep_t, rep_gap, rep_slope = i, t, gref, slope
+                    hump = -BIG
+                else:
+                    hump = ti.max(hump, g_prev)
+                if close_now == 1:
+                    count, ov = close_cluster(cm, contact_out, w, rf, count, rep_i, rep_t, rep_gap)
+                    overflow = ti.max(overflow, ov)
+                    rep_i, rep_t, rep_gap, rep_slope = new_i, new_t, new_gap, new_slope
             g_prev2 = g_prev
             g_prev = g_cur
             s += 1
-    if last >= 0 and hi_found == 0:
-        hi = ti.min(r_last + 1, n - 1)
-    if first < 0:
-        lo = 1
-        hi = 0
-    return lo, hi, i_min
+    if have == 1:
+        count, ov = close_cluster(cm, contact_out, w, rf, count, rep_i, rep_t, rep_gap)
+        overflow = ti.max(overflow, ov)
+    return count, overflow, i_min
 
 
 @ti.func
@@ -1319,7 +1485,14 @@ def roll_residual_range(cm: ti.template(), p: ti.i32, y: ti.f64, zc0: ti.f64, ro
         searching = 1
         for attempt in range(WINDOW_WIDENINGS + 2):  # one call site of side_minimum_range (compile time)
             if searching == 1:
-                dk, ik, tk, edge = side_minimum_range(cm, w, axle, lo, hi, restrict)
+                dk = BIG
+                ik = 0
+                tk = 0.0
+                edge = 0
+                if restrict == 1:
+                    dk, ik, tk, edge = side_minimum_range(cm, w, axle, lo, hi, restrict)
+                else:
+                    dk, ik, tk, edge = exhaustive_minimum(cm, w, axle, lo, hi, restrict)
                 if edge == 3 or (edge != 0 and attempt >= WINDOW_WIDENINGS):
                     lo = 0
                     hi = n - 1
@@ -1337,7 +1510,7 @@ def roll_residual_range(cm: ti.template(), p: ti.i32, y: ti.f64, zc0: ti.f64, ro
 
 
 @ti.func
-def solve_roll(cm: ti.template(), search: ti.template(), p: ti.i32, y: ti.f64, yaw: ti.f64, half: ti.i32):
+def solve_roll(cm: ti.template(), search: ti.template(), p: ti.i32, y: ti.f64, yaw: ti.f64, half: ti.i32, restrict: ti.i32):
     """First contact by roll iteration (eq 6): theta with |dmin_l - dmin_r| <= eps_t.
 
     One residual evaluation (f and its roll derivative f', see :func:`dmin_roll_rate`) per step
@@ -1356,6 +1529,9 @@ def solve_roll(cm: ti.template(), search: ti.template(), p: ti.i32, y: ti.f64, y
     later one searches each wheel's minimum within +-half points of where the last feasible
     evaluation found it (:func:`roll_residual_range`; the whole wheel again when the minimum
     reaches the window's edge). half = 0: every point at every evaluation (the exhaustive search).
+    ``restrict`` = 1 (the windowed search and its re-solve): each minimum search by
+    :func:`side_minimum_range` with the table-range restriction and block skipping; 0 (the
+    exhaustive search): by :func:`exhaustive_minimum`. The same bits either way.
 
     Returns (theta, status, evaluations, |residual|, dmin (2,), index (2,), t (2,)).
     """
@@ -1420,7 +1596,7 @@ def solve_roll(cm: ti.template(), search: ti.template(), p: ti.i32, y: ti.f64, y
                 th = cand
                 if bisect:
                     th = 0.5 * (lo + hi)
-            fv, rv, dv, iv, tv = roll_residual_range(cm, p, y, zc0, th, yaw, centre, half_now, ti.cast(half > 0, ti.i32))
+            fv, rv, dv, iv, tv = roll_residual_range(cm, p, y, zc0, th, yaw, centre, half_now, restrict)
             n_eval += 1
             feasible = dv[0] < BIG and dv[1] < BIG
             if feasible:
@@ -1965,10 +2141,12 @@ def kernel_static_contact(
 
     search.window_half = 0: the exhaustive search (every wheel point at every roll evaluation,
     :func:`side_contacts` over every point). > 0: the windowed search: solve_roll's windowed
-    iteration, then :func:`candidate_span`, whose discrete minimum over all points must be the one
-    the iteration ended on (the global check), and side_contacts over the span; a pose that fails
-    the check, or whose iteration did not end with status OK, is solved again exhaustively
-    (docs/geometry.md, "Windowed search").
+    iteration, then :func:`span_contacts` (side_contacts' contacts, tracing only the points that
+    can matter), whose discrete minimum over all points must be the one the iteration ended on (the
+    global check); a pose that fails the check, or whose iteration did not end with status OK, is
+    solved again exhaustively (the same roll iteration with half = 0, its table-range restriction
+    and block skipping kept, and span_contacts: the exhaustive search's bits; docs/geometry.md,
+    "Windowed search").
     """
     n_sets = cm.wheel.shape[0]
     n_app = approach_in.shape[0]
@@ -1984,10 +2162,13 @@ def kernel_static_contact(
         half = search.window_half
         if search.single_point == 1:
             half = 0  # single-point mode has no contact scan to make the global check
+        # The windowed search's table-range restriction, block skipping and span_contacts also in
+        # its exhaustive re-solve (the same bits as without them: docs/geometry.md, "Windowed search").
+        restrict = ti.cast(half > 0, ti.i32)
         finished = 0
         for _attempt in range(2):  # the windowed search, then (rarely) the exhaustive one
             if finished == 0:
-                theta, status, n_eval, resid, d_fin, i_fin, t_fin = solve_roll(cm, search, p, y, yaw, half)
+                theta, status, n_eval, resid, d_fin, i_fin, t_fin = solve_roll(cm, search, p, y, yaw, half, restrict)
                 dl = d_fin[0]
                 dr = d_fin[1]
                 zc = zc0
@@ -2020,9 +2201,9 @@ def kernel_static_contact(
                             )
                             distance_out[b, k, i] = g
                             distance_y_out[b, k, i] = y + py
-                    # What wheel_contacts does, with one call site of side_contacts for both searches
-                    # (compile time): the exhaustive search scans every point, the windowed one the
-                    # candidate span, after its global check.
+                    # What wheel_contacts does: the exhaustive search scans every point
+                    # (side_contacts), the windowed one (and its exhaustive re-solve) only the points
+                    # that matter (span_contacts: the same contacts), with its global check.
                     if missed == 0:
                         count = 0
                         overflow = 0
@@ -2034,24 +2215,23 @@ def kernel_static_contact(
                                 write_contact(cm, contact_out, w, rf, 0, i_fin[k], t_fin[k], 0.0)
                                 count = 1
                                 scan = 0
-                            elif half > 0:
+                            elif restrict == 1:
+                                # side_contacts over every point, tracing only those that matter
                                 g_at = point_gap(cm, w, rf, i_fin[k], zc0, axle)
                                 thresh = ti.max(approach, g_at - dmin) + PRUNE_MARGIN
-                                lo, hi, i_global = candidate_span(cm, w, axle, dmin, approach, thresh)
-                                if i_global != i_fin[k]:
+                                count, overflow, i_global = span_contacts(cm, contact_out, w, axle, dmin, approach, search.eps_s, thresh)
+                                scan = 0
+                                if half > 0 and i_global != i_fin[k]:
                                     missed = 1
-                                    scan = 0
-                                elif lo > hi:
-                                    scan = 0
                             if scan == 1:
                                 count, overflow = side_contacts(cm, contact_out, w, rf, dmin, approach, search.eps_s, None, lo, hi)
-                                if half > 0:
-                                    # A local minimum whose polished value is below dmin (a contact
-                                    # gap < 0): the exhaustive side_minimum may take that basin
-                                    # (other_minimum), which a window did not see.
-                                    for c in range(MAX_CONTACTS):
-                                        if c < count and contact_out[b, k, c, C_GAP] < -PRUNE_MARGIN:
-                                            missed = 1
+                            if half > 0 and missed == 0:
+                                # A local minimum whose polished value is below dmin (a contact
+                                # gap < 0): the exhaustive side_minimum may take that basin
+                                # (other_minimum), which a window did not see.
+                                for c in range(MAX_CONTACTS):
+                                    if c < count and contact_out[b, k, c, C_GAP] < -PRUNE_MARGIN:
+                                        missed = 1
                         store_side_outputs(contact_out, side_out, w, count, overflow)
                 if missed == 1:
                     half = 0
