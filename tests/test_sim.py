@@ -458,7 +458,7 @@ def test_dt_halving_changes_peak_normal_forces_little():
     changes the peak normal force of every wheel by < 1 % (the issue's bound; Zhai's method is
     second order, tests/test_integrators.py, so a converged run changes by ~1/4 of its error).
 
-    WHAT THIS COVERS: the R400 scene (hollow-worn LMA, 1200 points, 100 km/h, multi-point only)
+    WHAT THIS COVERS: the R400 scene (hollow-worn LMA, the scene's 600 points, 100 km/h, multi-point only)
     from s = 60 m (inside the transition) to 110 m, peaks over s >= 80 m, after the start transient:
     the flange contact of the leading outer wheel builds up and peaks (89 kN) where the leading
     wheelset enters the arc. The full 300 m comparison is scripts/check_dt_halving.py (~75 s); on
