@@ -66,20 +66,16 @@ BURST_WINDOW_M = 5.0
 
 
 def run_variant(scene_path: str, overrides: list[str], out_dir: Path) -> dict:
-    """The run's time series columns as arrays (timeseries.parquet of the run)."""
+    """The run's time series columns as arrays (timeseries.parquet of the run) and its "peaks"."""
     import pyarrow.parquet as pq  # noqa: PLC0415
 
     scene = load_scene(scene_path, overrides)
     summary = run_dynamics(scene, progress=False, write=True, out_dir=out_dir)
     table = pq.read_table(out_dir / "timeseries.parquet")
     series = {name: np.asarray(table[name]) for name in table.column_names}
+    # per wheel (peak contact normal force, peak |lateral force Y|) [N], the summary's values
     series["peaks"] = {w: (m["max_normal_force_N"], m["max_lateral_force_N"]) for w, m in summary["wheels"].items()}
     return series
-
-
-def peaks(series: dict) -> dict:
-    """Per wheel (peak contact normal force, peak |lateral force Y|) [N], the summary's values."""
-    return series["peaks"]
 
 
 def parting_station(a: dict, b: dict, tol_mm: float = 0.05) -> float:
@@ -139,7 +135,7 @@ def main(argv=None) -> int:
     for a, b, kind in PAIRS:
         if a not in results or b not in results:
             continue
-        pa, pb = peaks(results[a]), peaks(results[b])
+        pa, pb = results[a]["peaks"], results[b]["peaks"]
         print(f"\n{a} vs {b} ({kind}): change of the peak normal force N and peak |Y| per wheel [%]; "
               f"the runs part at s = {parting_station(results[a], results[b]):.1f} m")
         pair_worst = 0.0
