@@ -811,14 +811,14 @@ def table_range_displaced(cm: ti.template(), w: ti.template(), axle: ti.template
 
 
 @ti.func
-def side_minimum_range(cm: ti.template(), w: ti.template(), axle: ti.template(), lo: ti.i32, hi: ti.i32):
+def side_minimum_range(cm: ti.template(), w: ti.template(), axle: ti.template(), lo: ti.i32, hi: ti.i32, restrict: ti.i32):
     """:func:`side_minimum` of an undisplaced, unrolled rail over the wheel points lo..hi only
     (the windowed roll iteration): (dmin, index, t, edge). ``axle``: axle_direction(w.roll, w.yaw).
 
     The same arithmetic and pruning as :func:`side_minimum`, so over 0..n-1 it returns the same
     bits. ``edge`` != 0 when the range is a window (not 0..n-1) and its discrete minimum lies on the
     window's first (1) or last (2) point (the minimum may continue outside it), or no point of the
-    window has a rail below it (3): the caller then widens the window or searches every point. A search
+    window has a rail below it (3): the caller then widens the window or searches every point. ``restrict`` = 1: a search
     of every point skips the points that are not over the rail table (:func:`table_range`; their
     gap is BIG), which gives the same minimum, and steps over every block of points (types.point_blocks)
     whose bound pz_lo (:func:`block_bound`, :func:`block_pz_lo`) has zc0 + pz_lo - z_top >= best (the best gap so far)
@@ -846,7 +846,7 @@ def side_minimum_range(cm: ti.template(), w: ti.template(), axle: ti.template(),
     best_q = 0.0
     i_start = lo
     i_end = hi
-    if lo == 0 and hi == n - 1:
+    if restrict == 1 and lo == 0 and hi == n - 1:
         i_start, i_end = table_range(cm, w, axle)
     # the lowest-parabola local minimum among the evaluated stencils (as in side_minimum)
     g_m2 = BIG
@@ -873,7 +873,7 @@ def side_minimum_range(cm: ti.template(), w: ti.template(), axle: ti.template(),
     i = i_start
     while i <= i_end:
         skip_to = -1
-        if i > crs_hi:
+        if restrict == 1 and i > crs_hi:
             # the coarse block first (types.point_blocks: its bound holds for every fine one's points)
             gamma = i // m_crs
             crs_hi = gamma * m_crs + m_crs - 1
@@ -881,8 +881,8 @@ def side_minimum_range(cm: ti.template(), w: ti.template(), axle: ti.template(),
                 if zc + block_pz_lo(cm, w, axle, c_first + gamma, b_f) - z_top >= best:
                     skip_to = ti.min(crs_hi, i_end)
                     blk_hi = crs_hi
-        if i > blk_hi and skip_to < 0:
-            # Block skipping: a block whose every point the pruning below
+        if restrict == 1 and i > blk_hi and skip_to < 0:
+            # Block skipping (windowed search only): a block whose every point the pruning below
             # would leave unevaluated (gap BIG) is stepped over untraced.
             beta = i // m_blk
             blk_hi = beta * m_blk + m_blk - 1
@@ -947,10 +947,10 @@ def side_minimum_range(cm: ti.template(), w: ti.template(), axle: ti.template(),
     t = 0.0
     rf = unrolled_frame(cm, p, k)
     if best < BIG and best_i > 0 and best_i < n - 1:
-        # the neighbours' gaps: from the pass where it has them, else traced
-        if left_ok == 0:
+        # the neighbours' gaps: from the pass where it has them (windowed search), else traced
+        if restrict == 0 or left_ok == 0:
             g_left = point_gap(cm, w, rf, best_i - 1, zc, axle)
-        if right_ok == 0:
+        if restrict == 0 or right_ok == 0:
             g_right = point_gap(cm, w, rf, best_i + 1, zc, axle)
         den = g_left - 2.0 * best + g_right
         if g_left < BIG and g_right < BIG and den > 0.0:
@@ -960,12 +960,11 @@ def side_minimum_range(cm: ti.template(), w: ti.template(), axle: ti.template(),
 
 
 @ti.func
-def exhaustive_minimum(cm: ti.template(), w: ti.template(), axle: ti.template(), lo: ti.i32, hi: ti.i32):
-    """:func:`side_minimum_range` without its table-range restriction, block skipping and neighbour
-    bookkeeping: the exhaustive search's minimum (every point of lo..hi with side_minimum's
-    pruning), the same bits. Kept apart so that the exhaustive search (the reference the windowed
-    one is timed against) runs a loop without that bookkeeping (with the windowed loop it measured
-    up to 35 % slower, docs/validation.md)."""
+def exhaustive_minimum(cm: ti.template(), w: ti.template(), axle: ti.template(), lo: ti.i32, hi: ti.i32, restrict: ti.i32):
+    """:func:`side_minimum_range` as the exhaustive search runs it (restrict = 0): the code it had
+    before the windowed search's neighbour bookkeeping and coarse blocks, kept apart so that the
+    exhaustive search (the reference the windowed one is timed against) runs its unchanged loop
+    (the same bits; with the windowed loop it measured up to 35 % slower, docs/validation.md)."""
     p = w.p
     k = w.k
     y = w.y
@@ -979,6 +978,10 @@ def exhaustive_minimum(cm: ti.template(), w: ti.template(), axle: ti.template(),
     best = BIG
     best_i = 0
     best_q = 0.0
+    i_start = lo
+    i_end = hi
+    if restrict == 1 and lo == 0 and hi == n - 1:
+        i_start, i_end = table_range(cm, w, axle)
     # the lowest-parabola local minimum among the evaluated stencils (as in side_minimum)
     g_m2 = BIG
     g_m1 = BIG
@@ -988,28 +991,49 @@ def exhaustive_minimum(cm: ti.template(), w: ti.template(), axle: ti.template(),
     r_t = 0.0
     r_g = BIG
     r_q = 0.0
-    i = lo
-    while i <= hi:
-        px, py, pz, ok = tracing_point(cm.wheel[p, k, i, WHEEL_ETA], cm.wheel[p, k, i, WHEEL_R], cm.wheel[p, k, i, WHEEL_TAND], axle)
-        q = sign * (y + py - 0.0)
-        s = (q - q_lo) * inv_dq
-        g_i = BIG
-        if ok and s >= 0.0 and s <= s_hi and zc + pz - z_top < best:
-            zr, inside = rail_z(cm, p, k, q)
-            g = zc + pz - (zr + 0.0)
-            if inside:
-                g_i = g
-            if inside and g < best:
-                best = g
-                best_i = i
-                best_q = q
-        r, r_ti, found = stencil_minimum(g_m2, g_m1, g_i)
-        if found == 1 and r < r_best:
-            r_best, r_i, r_t, r_g, r_q = r, i - 1, r_ti, g_m1, q_m1
-        g_m2 = g_m1
-        g_m1 = g_i
-        q_m1 = q
-        i += 1
+    m_blk = ti.cast(cm.blocks[p, k, 0, BLOCK_SIZE], ti.i32)
+    b_f = ti.sqrt(axle[4])
+    blk_hi = -1
+    i = i_start
+    while i <= i_end:
+        skip_to = -1
+        if restrict == 1 and i > blk_hi:
+            # Block skipping (windowed search only): a block whose every point the pruning below
+            # would leave unevaluated (gap BIG) is stepped over untraced.
+            beta = i // m_blk
+            blk_hi = beta * m_blk + m_blk - 1
+            if best < BIG:
+                if zc + block_pz_lo(cm, w, axle, beta, b_f) - z_top >= best:
+                    skip_to = ti.min(blk_hi, i_end)
+        if skip_to >= 0:
+            # what the points i..skip_to do to the registers: g_i = BIG, no stencil minimum
+            if skip_to > i:
+                g_m2 = BIG
+            else:
+                g_m2 = g_m1
+            g_m1 = BIG
+            i = skip_to + 1
+        else:
+            px, py, pz, ok = tracing_point(cm.wheel[p, k, i, WHEEL_ETA], cm.wheel[p, k, i, WHEEL_R], cm.wheel[p, k, i, WHEEL_TAND], axle)
+            q = sign * (y + py - 0.0)
+            s = (q - q_lo) * inv_dq
+            g_i = BIG
+            if ok and s >= 0.0 and s <= s_hi and zc + pz - z_top < best:
+                zr, inside = rail_z(cm, p, k, q)
+                g = zc + pz - (zr + 0.0)
+                if inside:
+                    g_i = g
+                if inside and g < best:
+                    best = g
+                    best_i = i
+                    best_q = q
+            r, r_ti, found = stencil_minimum(g_m2, g_m1, g_i)
+            if found == 1 and r < r_best:
+                r_best, r_i, r_t, r_g, r_q = r, i - 1, r_ti, g_m1, q_m1
+            g_m2 = g_m1
+            g_m1 = g_i
+            q_m1 = q
+            i += 1
     edge = 0
     if lo > 0 or hi < n - 1:
         if best >= BIG:
@@ -1466,9 +1490,9 @@ def roll_residual_range(cm: ti.template(), p: ti.i32, y: ti.f64, zc0: ti.f64, ro
                 tk = 0.0
                 edge = 0
                 if restrict == 1:
-                    dk, ik, tk, edge = side_minimum_range(cm, w, axle, lo, hi)
+                    dk, ik, tk, edge = side_minimum_range(cm, w, axle, lo, hi, restrict)
                 else:
-                    dk, ik, tk, edge = exhaustive_minimum(cm, w, axle, lo, hi)
+                    dk, ik, tk, edge = exhaustive_minimum(cm, w, axle, lo, hi, restrict)
                 if edge == 3 or (edge != 0 and attempt >= WINDOW_WIDENINGS):
                     lo = 0
                     hi = n - 1
