@@ -412,6 +412,7 @@ def vehicle_accelerations_ti(
         )
     for body in range(D.N_BODIES):
         body_accelerations_ti(vp, v, qd, track, speed, w, body, qdd)
+    qdd[w, D.CAR_X] = 0.0  # constant speed: the carbody is held longitudinally (reference: why)
 
 
 @ti.kernel

@@ -374,6 +374,11 @@ def vehicle_accelerations_numpy(vp, q, qd, wheel_force, wheel_moment, track, spe
     for body in range(D.N_BODIES):
         base, n = D.BODY_BASE[body], D.BODY_NDOF[body]
         qdd[:, base : base + n] = body_accelerations(pr, body, load, qd, track[:, body], speed)
+    # Constant speed: the carbody is held longitudinally to its frame (the traction and coupler
+    # forces that keep the speed V; docs/vehicle.md). Left free, the net longitudinal creep force of
+    # the wheels at the nominal spin (tens of kN on a curve) accelerates the whole car along its
+    # frame: 72 m ahead of its station after the R400 run's 300 m.
+    qdd[:, D.CAR_X] = 0.0
     return qdd
 
 
