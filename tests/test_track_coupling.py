@@ -291,6 +291,33 @@ def _peak_forces(track, dt=1e-4, duration=0.15):
                     + [np.abs(tail[:, L.wheel_column(0, 1, L.LOGW_Y)]).max()])
 
 
+def test_wheelsets_stay_at_their_section_stations_while_curving():
+    """0.5 s of flange contact in the R400 arc at 100 km/h on the flexible track: the carbody stays
+    at its station (held longitudinally, docs/vehicle.md) and every wheelset within 15 mm of its
+    nominal place in its section, where the track's loads act. Before the carbody was held, the net
+    longitudinal creep force (wheels at the nominal spin) accelerated the car along its frame at
+    ~1.6 m/s^2 (0.2 m in 0.5 s; 72 m over the 300 m run), walking the wheelsets out of their 12 m
+    sections: the section-length dependence of docs/track.md "Convergence of the coupled run"."""
+    steps = 5000
+    sim = Simulation(sc.hollow_lma(), VehicleParameters(), sc.arc_route(400.0, 120.0), speeds=V100, distance=20.0,
+                     options=_options(steps_per_launch=steps), n_worlds=1, track=TRACK)
+    q, qd = sim.initial_state()
+    q = sc.on_arc(sim, q)
+    q[:, [D.wheelset_dof(a, D.WY) for a in range(4)]] = -0.006
+    sim.reset(q, qd)
+    sim.launch(steps)
+    q_end = sim.q.to_numpy()[0]
+    assert q_end[D.CAR_X] == 0.0
+    ws_x = q_end[[D.wheelset_dof(a, D.WX) for a in range(4)]]
+    assert np.all(np.abs(ws_x) < 0.015), ws_x
+    # the loads on the rails act at the wheelsets' nominal x in their sections (+ q_x, + the contacts' x)
+    vp = VehicleParameters()
+    stations = np.array(body_station_offsets(vp.lc, vp.lw)[3:])
+    nominal = 0.5 * TRACK.section_length + stations - np.array([vp.lc, vp.lc, -vp.lc, -vp.lc])
+    load_x = sim.track_state()["track_loads"][[0, 0, 1, 1], [0, 1, 2, 3], :, F.LOAD_X]
+    assert np.all(np.abs(load_x - nominal[:, None]) < 0.05), load_x - nominal[:, None]
+
+
 def test_peak_contact_forces_converge_with_modes_and_section_length():
     """Peak wheel loads (8 wheels) and the leading outer wheel's peak lateral force over 0.1 s of a
     flange-contact start in the R400 arc at 100 km/h: 1.2x the modes of every family (at dt =

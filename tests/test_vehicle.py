@@ -122,7 +122,9 @@ def test_taichi_matches_numpy_on_random_states(n_params, k):
     yaw_rate = case[1][:, D.bogie_dof(0, D.DYAW)] - case[1][:, D.CAR_YAW]
     v_blow = PARAMS.yaw_damper_blow_off_force / PARAMS.csx
     assert np.any(np.abs(yaw_rate) * 0.5 * PARAMS.lh > 2 * v_blow)
-    assert np.all(np.abs(ref) > 0)
+    held = D.CAR_X  # the carbody is held longitudinally (test_carbody_is_held_longitudinally)
+    assert np.all(ref[:, held] == 0.0) and np.all(got[:, held] == 0.0)
+    assert np.all(np.abs(np.delete(ref, held, axis=1)) > 0)
 
 
 def test_per_world_parameters_are_used_row_by_row():
@@ -197,6 +199,23 @@ def test_carbody_bounce_on_the_air_springs(impl):
     qd[D.CAR_Z] = 0.1
     qdd = _eval(np.zeros(D.N_DOF), qd=qd, impl=impl)
     np.testing.assert_allclose(qdd[D.CAR_Z], -4 * PARAMS.csz * 0.1 / PARAMS.mc, rtol=1e-12)
+
+
+@pytest.mark.parametrize("impl", IMPLS)
+def test_carbody_is_held_longitudinally(impl):
+    """Constant speed: the carbody's x acceleration is zero whatever loads it (the traction and
+    coupler forces that keep V hold it; docs/vehicle.md), while a bogie and the wheelsets respond
+    to theirs: a longitudinal wheel force F on each wheelset at q = 0 gives x'' = F / Mw exactly."""
+    q = np.zeros(D.N_DOF)
+    q[D.bogie_dof(0, D.DX)] = 0.005  # the front bogie 5 mm ahead: the secondary pulls it back
+    qdd = _eval(q, impl=impl)
+    assert qdd[D.CAR_X] == 0.0
+    assert qdd[D.bogie_dof(0, D.DX)] < -1.0  # m/s^2: Ksx-type restoring force on a 2.4 t frame
+    case = list(_rest())
+    case[2][0, :, 0] = 1.0e4  # N, forward on every wheelset
+    qdd = IMPLS[impl](VP, *case)[0]
+    assert qdd[D.CAR_X] == 0.0
+    np.testing.assert_allclose(qdd[[D.wheelset_dof(a, D.WX) for a in range(4)]], 1.0e4 / PARAMS.mw, rtol=1e-12)
 
 
 def test_carbody_roll_stiffness_includes_the_gravity_overturning_moment():
