@@ -453,7 +453,8 @@ def test_moving_load_converges_with_modes_and_length():
 
 
 @pytest.mark.xfail(strict=True, reason="the rail roll under a point moment converges only like 1 / NT (torsion "
-                   "is a string between the discrete seats; docs/track.md): 2.2 % for 1.2x the modes; issue 8 open")
+                   "is a string between the discrete seats; docs/track.md): 2.2 % for 1.2x the modes; a known limit of the "
+                   "modal rail, not of the R400 run's peak forces (0.30 %, docs/track.md)")
 def test_rail_top_lateral_converges_with_modes():
     ref = _moving_load_peaks(_CONVERGENCE_BASE, 1e-4)
     got = _moving_load_peaks(_CONVERGENCE_MORE, 5e-5)
