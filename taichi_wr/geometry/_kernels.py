@@ -930,6 +930,32 @@ def side_minimum_range(cm: ti.template(), w: ti.template(), axle: ti.template(),
             m1_ok = exact
             q_m1 = q
             i += 1
+    # the neighbours' gaps: from the pass where it has them (windowed search), else traced
+    have_left = restrict == 1 and left_ok == 1
+    have_right = restrict == 1 and right_ok == 1
+    return finish_range_minimum(cm, w, axle, lo, hi, best, best_i, best_q, g_left, have_left, g_right, have_right,
+                                r_i, r_t, r_g, r_q)
+
+
+@ti.func
+def finish_range_minimum(cm: ti.template(), w: ti.template(), axle: ti.template(), lo: ti.i32, hi: ti.i32,
+                         best_in: ti.f64, index_in: ti.i32, best_q: ti.f64, g_left_in: ti.f64, have_left: ti.i32,
+                         g_right_in: ti.f64, have_right: ti.i32, r_i: ti.i32, r_t: ti.f64, r_g: ti.f64, r_q: ti.f64):
+    """The end of :func:`side_minimum_range` and :func:`exhaustive_minimum` after their pass: the
+    edge flag of a restricted range, the minimum dropped at the table's ends, its parabola polish
+    (the neighbours' gaps g_left / g_right where the pass has them, have_* = 1, else traced) and the
+    lowest-parabola alternative. Returns (dmin, index, t, edge)."""
+    p = w.p
+    k = w.k
+    zc = w.zc0
+    n = cm.wheel.shape[2]
+    q_lo = cm.grid[p, k, GRID_Q0]
+    inv_dq = 1.0 / cm.grid[p, k, GRID_DQ]
+    s_hi = cm.grid[p, k, GRID_N] - 1.0
+    best = best_in
+    best_i = index_in
+    g_left = g_left_in
+    g_right = g_right_in
     edge = 0
     if lo > 0 or hi < n - 1:
         if best >= BIG:
@@ -947,10 +973,9 @@ def side_minimum_range(cm: ti.template(), w: ti.template(), axle: ti.template(),
     t = 0.0
     rf = unrolled_frame(cm, p, k)
     if best < BIG and best_i > 0 and best_i < n - 1:
-        # the neighbours' gaps: from the pass where it has them (windowed search), else traced
-        if restrict == 0 or left_ok == 0:
+        if have_left == 0:
             g_left = point_gap(cm, w, rf, best_i - 1, zc, axle)
-        if restrict == 0 or right_ok == 0:
+        if have_right == 0:
             g_right = point_gap(cm, w, rf, best_i + 1, zc, axle)
         den = g_left - 2.0 * best + g_right
         if g_left < BIG and g_right < BIG and den > 0.0:
@@ -1034,30 +1059,7 @@ def exhaustive_minimum(cm: ti.template(), w: ti.template(), axle: ti.template(),
             g_m1 = g_i
             q_m1 = q
             i += 1
-    edge = 0
-    if lo > 0 or hi < n - 1:
-        if best >= BIG:
-            edge = 3
-        elif best_i == lo and lo > 0:
-            edge = 1
-        elif best_i == hi and hi < n - 1:
-            edge = 2
-    if best < BIG:
-        s = (best_q - q_lo) * inv_dq
-        if best_i == 0 or best_i == n - 1 or s < 1.0 or s > s_hi - 1.0:
-            best = BIG
-            best_i = 0
-    dmin = best
-    t = 0.0
-    rf = unrolled_frame(cm, p, k)
-    if best < BIG and best_i > 0 and best_i < n - 1:
-        g_left = point_gap(cm, w, rf, best_i - 1, zc, axle)
-        g_right = point_gap(cm, w, rf, best_i + 1, zc, axle)
-        den = g_left - 2.0 * best + g_right
-        if g_left < BIG and g_right < BIG and den > 0.0:
-            dmin, t = polished_minimum(cm, w, rf, best_i, 0.5 * (g_left - g_right) / den, best, 0.0, zc, axle)
-    dmin, best_i, t = other_minimum(cm, w, rf, dmin, best_i, t, r_i, r_t, r_g, r_q, zc, axle)
-    return dmin, best_i, t, edge
+    return finish_range_minimum(cm, w, axle, lo, hi, best, best_i, best_q, BIG, 0, BIG, 0, r_i, r_t, r_g, r_q)
 
 
 @ti.func
