@@ -100,6 +100,8 @@ STATUS_NOT_CONVERGED = int(Status.NOT_CONVERGED)
 STATUS_NO_CONTACT = int(Status.NO_CONTACT)
 
 _NDF = ti.types.ndarray(dtype=ti.f64)
+vec3 = ti.types.vector(3, ti.f64)
+vec4 = ti.types.vector(4, ti.f64)
 
 #: The device-resident contact model (types.DeviceContactModel.pack): wheel (P, 2, n, 6), rail
 #: (P, 2, nt, 5), grid (P, 2, 6), Hertz table (N_h, 3), Kalker table (2, 4, 10, 3); the bounds of
@@ -931,20 +933,24 @@ def side_minimum_range(cm: ti.template(), w: ti.template(), axle: ti.template(),
             q_m1 = q
             i += 1
     # the neighbours' gaps: from the pass where it has them (windowed search), else traced
-    have_left = restrict == 1 and left_ok == 1
-    have_right = restrict == 1 and right_ok == 1
-    return finish_range_minimum(cm, w, axle, lo, hi, best, best_i, best_q, g_left, have_left, g_right, have_right,
-                                r_i, r_t, r_g, r_q)
+    have_left = 0.0
+    have_right = 0.0
+    if restrict == 1:
+        have_left = ti.cast(left_ok, ti.f64)
+        have_right = ti.cast(right_ok, ti.f64)
+    return finish_range_minimum(cm, w, axle, lo, hi, best, best_i, best_q, vec4(g_left, have_left, g_right, have_right),
+                                r_i, vec3(r_t, r_g, r_q))
 
 
 @ti.func
 def finish_range_minimum(cm: ti.template(), w: ti.template(), axle: ti.template(), lo: ti.i32, hi: ti.i32,
-                         best_in: ti.f64, index_in: ti.i32, best_q: ti.f64, g_left_in: ti.f64, have_left: ti.i32,
-                         g_right_in: ti.f64, have_right: ti.i32, r_i: ti.i32, r_t: ti.f64, r_g: ti.f64, r_q: ti.f64):
+                         best_in: ti.f64, index_in: ti.i32, best_q: ti.f64, neighbours: vec4, r_i: ti.i32, alt: vec3):
     """The end of :func:`side_minimum_range` and :func:`exhaustive_minimum` after their pass: the
     edge flag of a restricted range, the minimum dropped at the table's ends, its parabola polish
-    (the neighbours' gaps g_left / g_right where the pass has them, have_* = 1, else traced) and the
-    lowest-parabola alternative. Returns (dmin, index, t, edge)."""
+    and the lowest-parabola alternative. neighbours = (g_left, have_left, g_right, have_right): the
+    gaps of points index - 1 and index + 1 where the pass has them (have = 1), else traced; r_i and
+    alt = (r_t, r_g, r_q): the lowest-parabola minimum (see :func:`other_minimum`).
+    Returns (dmin, index, t, edge)."""
     p = w.p
     k = w.k
     zc = w.zc0
@@ -954,8 +960,8 @@ def finish_range_minimum(cm: ti.template(), w: ti.template(), axle: ti.template(
     s_hi = cm.grid[p, k, GRID_N] - 1.0
     best = best_in
     best_i = index_in
-    g_left = g_left_in
-    g_right = g_right_in
+    g_left = neighbours[0]
+    g_right = neighbours[2]
     edge = 0
     if lo > 0 or hi < n - 1:
         if best >= BIG:
@@ -973,14 +979,14 @@ def finish_range_minimum(cm: ti.template(), w: ti.template(), axle: ti.template(
     t = 0.0
     rf = unrolled_frame(cm, p, k)
     if best < BIG and best_i > 0 and best_i < n - 1:
-        if have_left == 0:
+        if neighbours[1] == 0.0:
             g_left = point_gap(cm, w, rf, best_i - 1, zc, axle)
-        if have_right == 0:
+        if neighbours[3] == 0.0:
             g_right = point_gap(cm, w, rf, best_i + 1, zc, axle)
         den = g_left - 2.0 * best + g_right
         if g_left < BIG and g_right < BIG and den > 0.0:
             dmin, t = polished_minimum(cm, w, rf, best_i, 0.5 * (g_left - g_right) / den, best, 0.0, zc, axle)
-    dmin, best_i, t = other_minimum(cm, w, rf, dmin, best_i, t, r_i, r_t, r_g, r_q, zc, axle)
+    dmin, best_i, t = other_minimum(cm, w, rf, dmin, best_i, t, r_i, alt[0], alt[1], alt[2], zc, axle)
     return dmin, best_i, t, edge
 
 
@@ -1059,7 +1065,8 @@ def exhaustive_minimum(cm: ti.template(), w: ti.template(), axle: ti.template(),
             g_m1 = g_i
             q_m1 = q
             i += 1
-    return finish_range_minimum(cm, w, axle, lo, hi, best, best_i, best_q, BIG, 0, BIG, 0, r_i, r_t, r_g, r_q)
+    return finish_range_minimum(cm, w, axle, lo, hi, best, best_i, best_q, vec4(BIG, 0.0, BIG, 0.0), r_i,
+                                vec3(r_t, r_g, r_q))
 
 
 @ti.func
