@@ -177,6 +177,10 @@ RailFrame = ti.types.struct(
     dy=ti.f64, dz=ti.f64, roll=ti.f64, c=ti.f64, s=ti.f64, pq=ti.f64, pz=ti.f64, top=ti.f64, rolled=ti.i32
 )
 
+#: The grid of one rail table: first station q0 [m], spacing dq [m] and its inverse [1/m], the last
+#: table coordinate s_max = n - 1 and the last cell j_max = n - 2 (as floats).
+RailGrid = ti.types.struct(q0=ti.f64, dq=ti.f64, inv_dq=ti.f64, s_max=ti.f64, j_max=ti.f64)
+
 #: Options of the static search: centre height of the first evaluation zc0 [m], eps_t [m], eps_s,
 #: roll_slope (distance between the contacts, for the Newton floor) [m], roll_bracket [rad],
 #: max_iter, single_point, store_distance, prescribed_roll (0/1) and its value [rad], window_half:
@@ -250,19 +254,43 @@ def tracing_point(eta: ti.f64, radius: ti.f64, tand: ti.f64, axle: ti.template()
 
 
 @ti.func
-def rail_cell(cm: ti.template(), p: ti.i32, k: ti.i32, q: ti.f64):
-    """Table cell j, local coordinate t in [0, 1] and inside flag of outward position q."""
-    q0 = cm.grid[p, k, GRID_Q0]
+def rail_grid(cm: ti.template(), p: ti.i32, k: ti.i32):
+    """The :data:`RailGrid` of the rail table of profile set p, side k (read once per loop)."""
     dq = cm.grid[p, k, GRID_DQ]
     nv = ti.cast(cm.grid[p, k, GRID_N], ti.i32)
-    s = (q - q0) * (1.0 / dq)
-    inside = (s >= 0.0) and (s <= ti.cast(nv - 1, ti.f64))
+    return RailGrid(q0=cm.grid[p, k, GRID_Q0], dq=dq, inv_dq=1.0 / dq, s_max=ti.cast(nv - 1, ti.f64),
+                    j_max=ti.cast(nv - 2, ti.f64))
+
+
+@ti.func
+def grid_cell(grid: ti.template(), q: ti.f64):
+    """Table cell j, local coordinate t in [0, 1], spacing dq and inside flag of outward position q
+    on a :data:`RailGrid`."""
+    s = (q - grid.q0) * grid.inv_dq
+    inside = (s >= 0.0) and (s <= grid.s_max)
     # Truncation of the clamped s is its floor; outside the table the clamp keeps j valid.
-    j = ti.cast(ti.min(ti.max(s, 0.0), ti.cast(nv - 2, ti.f64)), ti.i32)
+    j = ti.cast(ti.min(ti.max(s, 0.0), grid.j_max), ti.i32)
     t = 0.0
     if inside:
         t = s - ti.cast(j, ti.f64)
-    return j, t, dq, inside
+    return j, t, grid.dq, inside
+
+
+@ti.func
+def rail_cell(cm: ti.template(), p: ti.i32, k: ti.i32, q: ti.f64):
+    """Table cell j, local coordinate t in [0, 1], spacing dq and inside flag of outward position q."""
+    return grid_cell(rail_grid(cm, p, k), q)
+
+
+@ti.func
+def grid_rail_z(cm: ti.template(), grid: ti.template(), p: ti.i32, k: ti.i32, q: ti.f64):
+    """:func:`rail_z` on the table's :data:`RailGrid` read before a loop over wheel points (the
+    same bits: the loop's stores to the gap buffer would otherwise reload the grid and repeat the
+    division 1 / dq at every point)."""
+    j, t, dq, inside = grid_cell(grid, q)
+    b = cm.rail[p, k, j, RAIL_DZDQ] * dq
+    z = cm.rail[p, k, j, RAIL_Z] + t * (b + t * (cm.rail[p, k, j, RAIL_C2] + t * cm.rail[p, k, j, RAIL_C3]))
+    return z, inside
 
 
 @ti.func
@@ -271,10 +299,7 @@ def rail_z(cm: ti.template(), p: ti.i32, k: ti.i32, q: ti.f64):
 
     Horner form of the cell's cubic Hermite polynomial with precomputed coefficients.
     """
-    j, t, dq, inside = rail_cell(cm, p, k, q)
-    b = cm.rail[p, k, j, RAIL_DZDQ] * dq
-    z = cm.rail[p, k, j, RAIL_Z] + t * (b + t * (cm.rail[p, k, j, RAIL_C2] + t * cm.rail[p, k, j, RAIL_C3]))
-    return z, inside
+    return grid_rail_z(cm, rail_grid(cm, p, k), p, k, q)
 
 
 @ti.func
@@ -302,15 +327,19 @@ def rail_frame(cm: ti.template(), p: ti.i32, k: ti.i32, dy: ti.f64, dz: ti.f64, 
     the height of every point of the rolled table: pz + |s| max|q - pq| + c (zmax - pz).
     """
     sign = side_sign(k)
-    a = sign * roll
-    c = ti.cos(a)
-    s = ti.sin(a)
     pq = cm.grid[p, k, GRID_PIVOT_Q]
     pz = cm.grid[p, k, GRID_PIVOT_Z]
     zmax = cm.grid[p, k, GRID_ZMAX]
+    # An unrolled rail needs no trigonometry: cos 0 = 1, and sin(+-0) differs from 0 only in the
+    # sign of zero, which no unrolled formula reads (every formula with c or s is the rolled one).
+    c = 1.0
+    s = 0.0
     rolled = 0
     top = zmax
     if roll != 0.0:
+        a = sign * roll
+        c = ti.cos(a)
+        s = ti.sin(a)
         rolled = 1
         q0 = cm.grid[p, k, GRID_Q0]
         q1 = q0 + cm.grid[p, k, GRID_DQ] * (cm.grid[p, k, GRID_N] - 1.0)
@@ -841,6 +870,7 @@ def side_minimum_range(cm: ti.template(), w: ti.template(), axle: ti.template(),
     z_top = cm.grid[p, k, GRID_ZMAX]
     q_lo = cm.grid[p, k, GRID_Q0]
     inv_dq = 1.0 / cm.grid[p, k, GRID_DQ]
+    grid = rail_grid(cm, p, k)
     s_hi = cm.grid[p, k, GRID_N] - 1.0
     sign = side_sign(k)
     best = BIG
@@ -908,7 +938,7 @@ def side_minimum_range(cm: ti.template(), w: ti.template(), axle: ti.template(),
             exact = 1  # g_i is point_gap's value (the same expressions; BIG without a rail below)
             if ok and s >= 0.0 and s <= s_hi:
                 if zc + pz - z_top < best:
-                    zr, inside = rail_z(cm, p, k, q)
+                    zr, inside = grid_rail_z(cm, grid, p, k, q)
                     g = zc + pz - (zr + 0.0)
                     if inside:
                         g_i = g
@@ -1303,6 +1333,7 @@ def span_contacts(cm: ti.template(), contact_out: ti.template(), w: ti.template(
     sign = side_sign(k)
     q_lo = cm.grid[p, k, GRID_Q0]
     inv_dq = 1.0 / cm.grid[p, k, GRID_DQ]
+    grid = rail_grid(cm, p, k)
     s_hi = cm.grid[p, k, GRID_N] - 1.0
     z_top = cm.grid[p, k, GRID_ZMAX]
     r_first, r_last = table_range(cm, w, axle)
@@ -1362,7 +1393,7 @@ def span_contacts(cm: ti.template(), contact_out: ti.template(), w: ti.template(
                 q = sign * (y + py - 0.0)
                 ss = (q - q_lo) * inv_dq  # rail_cell's table coordinate: the same inside test
                 if ok and ss >= 0.0 and ss <= s_hi:
-                    zr, inside = rail_z(cm, p, k, q)
+                    zr, inside = grid_rail_z(cm, grid, p, k, q)
                     g_raw = zc + pz - (zr + 0.0)  # point_gap's expression
                     if g_raw < g_min:
                         g_min = g_raw
@@ -1807,13 +1838,14 @@ def side_minimum_window(cm: ti.template(), w: ti.template(), rf: ti.template(), 
     r_t = 0.0
     r_g = BIG
     r_q = 0.0
+    grid = rail_grid(cm, p, k)
     for i in range(lo, hi + 1):
         px, py, pz, ok = tracing_point(cm.wheel[p, k, i, WHEEL_ETA], cm.wheel[p, k, i, WHEEL_R], cm.wheel[p, k, i, WHEEL_TAND], axle)
         q = sign * (y + py - rf.dy)
         g = BIG
         qt = q
         if rf.rolled == 0:
-            zr, inside = rail_z(cm, p, k, q)
+            zr, inside = grid_rail_z(cm, grid, p, k, q)
             if ok and inside:
                 g = zc + pz - (zr + rf.dz)
         else:
