@@ -4,7 +4,7 @@ vehicles W in one kernel launch, and static poses/s against the batch size.
 
 Usage:
     python scripts/bench_fleet.py [--arch cpu|cuda] [--worlds 1,8,64,512] [--budget 2.0]
-        [--n-points 600] [--track rigid|flexible] [--poses 64,512,4096,32768] [--skip-static]
+        [--n-points 400] [--track rigid|flexible] [--poses 64,512,4096,32768] [--skip-static]
 
 Fleet: the CRH2 car of scenes/crh2_r400_v100.toml (online multi-point contact, contact window,
 dt = 1e-4 s), W worlds with W different speeds (70..130 km/h) in one Simulation, on the rigid
@@ -87,7 +87,7 @@ def main(argv=None) -> int:
     parser.add_argument("--arch", default="cpu", choices=("cpu", "cuda"))
     parser.add_argument("--worlds", default="1,8,64,512")
     parser.add_argument("--budget", type=float, default=2.0, help="vehicle-seconds simulated per W (default 2)")
-    parser.add_argument("--n-points", type=int, default=600, help="wheel points per wheel (the CRH2 scenes' 600)")
+    parser.add_argument("--n-points", type=int, default=400, help="wheel points per wheel (the CRH2 scenes' 400)")
     parser.add_argument("--track", default="rigid", choices=("rigid", "flexible"))
     parser.add_argument("--poses", default="64,512,4096,32768")
     parser.add_argument("--skip-static", action="store_true")

@@ -458,12 +458,12 @@ def test_dt_halving_changes_peak_normal_forces_little():
     changes the peak normal force of every wheel by < 1 % (the issue's bound; Zhai's method is
     second order, tests/test_integrators.py, so a converged run changes by ~1/4 of its error).
 
-    WHAT THIS COVERS: the R400 scene (hollow-worn LMA, the scene's 600 points, 100 km/h, multi-point only)
+    WHAT THIS COVERS: the R400 scene (hollow-worn LMA, the scene's 400 points, 100 km/h, multi-point only)
     from s = 60 m (inside the transition) to 110 m, peaks over s >= 80 m, after the start transient:
     the flange contact of the leading outer wheel builds up and peaks (88 kN) where the leading
     wheelset enters the arc. The full 300 m comparison is scripts/check_dt_halving.py (~75 s; its
     largest change 0.129 % at 600 and at 1200 points since the polished minima, 0.065 % since the
-    carbody is held longitudinally, 2026-12-17; before
+    carbody is held longitudinally, 2026-12-17, at 600 and at 400 points; before
     them the inner wheel of wheelset 3 failed the 1 % with a single-sample spike on a
     near-conformal part of the hollow-worn tread)."""
     scene = ROOT / "scenes" / "crh2_r400_v100.toml"
