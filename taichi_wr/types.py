@@ -252,6 +252,7 @@ class DeviceContactModel:
     yaw_sens: object = field(repr=False)
     blocks: object = field(repr=False)
     rail_max: object = field(repr=False)
+    guess: object = field(repr=False)
     wheel: object = field(repr=False)
     rail: object = field(repr=False)
     grid: object = field(repr=False)
@@ -300,6 +301,7 @@ class DeviceContactModel:
             "yaw_sens": window_yaw_sensitivity(model),
             "blocks": point_blocks(model),
             "rail_max": rail_range_max(model),
+            "guess": first_minimum_guess(model),
         }
         dev = {name: _to_device(arr) for name, arr in arrays.items()}
         UPLOADS.count += 1
@@ -613,6 +615,84 @@ def window_bounds(model) -> np.ndarray:
             out[p, k, 4] = min(WINDOW_YAW_LIMIT, float(np.arcsin(min(1.0, np.sqrt(0.5 / (1.0 + tmax * tmax))))))
     sens = _yaw_sensitivity(model, out)
     out[:, :, 5] = sens.max(axis=2)
+    return out
+
+
+#: Lateral grid of :func:`first_minimum_guess` [m]: wheelset positions -Y..Y in steps of dY.
+GUESS_Y_HALF_RANGE = 0.025
+GUESS_Y_STEP = 1.0e-4
+#: A jump of the guessed minimum: the wheel point moves by more than this [m of eta] from one grid
+#: position to the next (the tread-to-flange-root jump, two near-equal minima); no guess within
+#: GUESS_JUMP_BAND [m of y] of one, where the pose's yaw and the grid step can put the minimum in
+#: the other basin.
+GUESS_JUMP_ETA = 1.0e-3
+GUESS_JUMP_BAND = 4.0e-4
+#: The guess is used for poses with |yaw| up to this [rad] (the grid is at yaw 0; beyond, the first
+#: evaluation searches every point, as without a guess: at 40-70 mrad a guessed first window ended
+#: some iterations on rolls 5e-10 rad from the unguessed ones).
+GUESS_YAW_LIMIT = 0.025
+#: Columns before the guessed indices in each (p, k) row: first y [m], step [m], count.
+GUESS_Y0, GUESS_DY, GUESS_N = range(3)
+GUESS_HEADER = 3
+
+
+def _roll_zero_gaps(model, p, k, sign, wheel, y):
+    """Gaps [m] at roll and yaw 0 and centre height 0 of wheel points ``wheel`` (..., 6) of profile
+    set p, side k, at wheelset positions y (broadcast against the points' leading axes; BIG where no
+    rail lies below): geometry.reference.distance_function's expressions."""
+    from taichi_wr.geometry.reference import rail_lookup, tracing_line  # noqa: PLC0415
+    from taichi_wr.layout import WHEEL_ETA, WHEEL_R, WHEEL_TAND  # noqa: PLC0415
+
+    y = np.asarray(y, dtype=np.float64)
+    y = y[:, None] if y.ndim == 1 else y
+    _px, py, pz, ok = tracing_line(wheel[..., WHEEL_ETA], wheel[..., WHEEL_R], wheel[..., WHEEL_TAND], 0.0, 0.0)
+    zr, _, _, inside = rail_lookup(model.rail[p, k], model.rail_grid[p, k], sign * (y + py))
+    return np.where(ok & inside, pz - zr, BIG)
+
+
+def first_minimum_guess(model) -> np.ndarray:
+    """(P, 2, GUESS_HEADER + G) per profile set and side, the wheel point of the smallest gap at roll
+    0 and yaw 0 on a grid of wheelset positions y (GUESS_Y_HALF_RANGE, GUESS_Y_STEP), or -1: no
+    point with a rail below it, or within GUESS_JUMP_BAND of a jump of that point (GUESS_JUMP_ETA).
+    The windowed static search centres the windows of its first roll evaluation there
+    (geometry._kernels.solve_roll; a -1 side searches every point, as before). Only a guess: the
+    search widens a window whose minimum reaches its edge, and the global check solves a pose again
+    exhaustively when the iteration ends on another minimum than the discrete minimum over every
+    point, so a wrong guess costs time, never exactness (docs/geometry.md, "Windowed search"). The
+    minimum is that of the distance function (geometry.reference.distance_function), whose argmin
+    does not depend on the centre height."""
+    from taichi_wr.layout import SIDE_SIGNS, WHEEL_ETA  # noqa: PLC0415 - no import cycle at module load
+
+    n_y = int(round(2.0 * GUESS_Y_HALF_RANGE / GUESS_Y_STEP)) + 1
+    y = -GUESS_Y_HALF_RANGE + GUESS_Y_STEP * np.arange(n_y)
+    n_sets = model.wheel.shape[0]
+    band = int(np.ceil(GUESS_JUMP_BAND / GUESS_Y_STEP))
+    out = np.zeros((n_sets, 2, GUESS_HEADER + n_y))
+    out[:, :, GUESS_Y0] = y[0]
+    out[:, :, GUESS_DY] = GUESS_Y_STEP
+    out[:, :, GUESS_N] = n_y
+    n = model.wheel.shape[2]
+    # The minimum over every stride-th point, then over the points around it: a guess need not be
+    # exact, and the full (G, n) evaluation took 0.1-0.35 s per model at n = 1200-2400.
+    stride = max(1, n // 300)
+    near_coarse = np.arange(-stride, stride + 1)
+    rows = np.arange(n_y)[:, None]
+    for p in range(n_sets):
+        for k in range(2):
+            wheel = model.wheel[p, k]
+            coarse = _roll_zero_gaps(model, p, k, SIDE_SIGNS[k], wheel[::stride], y)
+            centre = np.argmin(coarse, axis=1) * stride
+            cand = np.clip(centre[:, None] + near_coarse[None, :], 0, n - 1)
+            fine = _roll_zero_gaps(model, p, k, SIDE_SIGNS[k], wheel[cand], y[:, None])
+            pick = np.argmin(fine, axis=1)
+            idx = cand[rows[:, 0], pick]
+            valid = fine[rows[:, 0], pick] < BIG
+            eta = wheel[idx, WHEEL_ETA]
+            jump = (np.abs(np.diff(eta)) > GUESS_JUMP_ETA) | (valid[1:] != valid[:-1])
+            near = np.zeros(n_y, dtype=bool)
+            for j in np.flatnonzero(jump):
+                near[max(j + 1 - band, 0):j + 1 + band] = True
+            out[p, k, GUESS_HEADER:] = np.where(valid & ~near, idx, -1)
     return out
 
 

@@ -201,3 +201,93 @@ def test_block_tables_bound_the_points_they_stand_for(case, manchester_300):
             lv = int(np.floor(np.log2(j1 - j0 + 1)))
             got = np.maximum(table[0, k, :, lv, j0], table[0, k, :, lv, j1 - (1 << lv) + 1])
             np.testing.assert_array_equal(got, values[:, j0 : j1 + 1].max(axis=1))
+
+
+# ------------------------------------------------------------------------------------------------
+# The first evaluation's window guess (types.first_minimum_guess)
+
+
+def _set_guess(model, fill=None, shift=0):
+    """Replace the uploaded guess table of ``model`` (every entry ``fill``, or the entries moved by
+    ``shift`` points); returns the original for restoring."""
+    from taichi_wr.types import GUESS_HEADER, device_model  # noqa: PLC0415
+
+    dev = device_model(model)
+    original = dev.guess.to_numpy()
+    table = original.copy()
+    guesses = table[:, :, GUESS_HEADER:]
+    if fill is not None:
+        guesses[:] = fill
+    else:
+        guesses[guesses >= 0] = np.clip(guesses[guesses >= 0] + shift, 0, model.n_points - 1)
+    dev.guess.from_numpy(table)
+    return original
+
+
+@pytest.mark.parametrize("make,n", [(lma_model, 300), (worn_model, 1200), (manchester_model, 300)])
+def test_first_minimum_guess_is_the_discrete_minimum_at_zero_roll(make, n):
+    """Every guessed entry is the argmin over every wheel point of the NumPy distance function at
+    roll and yaw 0 (the stride search finds the same point); entries are missing only within the
+    jump band of a jump of that point or where no rail lies below; most of the grid has a guess."""
+    from taichi_wr.geometry.reference import distance_function  # noqa: PLC0415
+    from taichi_wr.layout import SIDE_SIGNS  # noqa: PLC0415
+    from taichi_wr.types import GUESS_DY, GUESS_HEADER, GUESS_JUMP_BAND, GUESS_JUMP_ETA, GUESS_N, GUESS_Y0, first_minimum_guess  # noqa: PLC0415
+
+    model = make(n_points=n)
+    table = first_minimum_guess(model)
+    for k in range(2):
+        row = table[0, k]
+        y = row[GUESS_Y0] + row[GUESS_DY] * np.arange(int(row[GUESS_N]))
+        zero = np.zeros_like(y)
+        dz, _ = distance_function(model.wheel[0, k], model.rail[0, k], model.rail_grid[0, k], SIDE_SIGNS[k], y, zero,
+                                  zero, zero)
+        exact = np.argmin(dz, axis=1)
+        guess = row[GUESS_HEADER:]
+        has = guess >= 0
+        np.testing.assert_array_equal(guess[has], exact[has])
+        assert has.mean() > 0.9
+        eta = model.wheel[0, k, exact, WHEEL_ETA]
+        has_rail = dz[np.arange(len(y)), exact] < 1e29
+        jumps = y[1:][(np.abs(np.diff(eta)) > GUESS_JUMP_ETA) | (has_rail[1:] != has_rail[:-1])]
+        for y_missing in y[~has & has_rail]:
+            assert np.min(np.abs(jumps - y_missing)) <= GUESS_JUMP_BAND + row[GUESS_DY], y_missing
+
+
+def test_first_window_guess_changes_no_output():
+    """The windowed search with the guessed first windows gives every output of the windowed search
+    without them (every guess -1: the first evaluation over every point), bit for bit, on the mixed
+    poses (tread, jump region, flange, large yaw) of two profile pairs."""
+    for model in (lma_model(n_points=300), manchester_model(n_points=1200)):
+        y, yaw = _mixed_poses(3000, seed=11)
+        with_guess = solve_static(model, y, yaw, WINDOWED)
+        original = _set_guess(model, fill=-1.0)
+        try:
+            without = solve_static(model, y, yaw, WINDOWED)
+        finally:
+            _set_guess_table(model, original)
+        for name in ("roll", "dz", "status", "iterations", "residual", "n_contacts", "overflow", "resolved"):
+            np.testing.assert_array_equal(getattr(with_guess, name), getattr(without, name), err_msg=name)
+        for name in with_guess.contact:
+            np.testing.assert_array_equal(with_guess.contact[name], without.contact[name], err_msg=name)
+
+
+@pytest.mark.parametrize("shift", [15, 40, -60])
+def test_a_wrong_first_window_guess_costs_time_not_exactness(manchester_300, shift):
+    """Guesses moved ``shift`` points off (every first window beside or far from the minimum) still
+    give results within the documented bound of the exhaustive search: a window whose minimum is on
+    its edge widens, one without a rail below is searched in full, and the global check solves a
+    pose again where the iteration ended on another minimum."""
+    y, yaw = _mixed_poses(2000, seed=13)
+    original = _set_guess(manchester_300, shift=shift)
+    try:
+        wrong = solve_static(manchester_300, y, yaw, WINDOWED)
+    finally:
+        _set_guess_table(manchester_300, original)
+    exh = solve_static(manchester_300, y, yaw, EXHAUSTIVE)
+    _assert_within_bound(wrong, exh, WINDOWED.eps_t)
+
+
+def _set_guess_table(model, table):
+    from taichi_wr.types import device_model  # noqa: PLC0415
+
+    device_model(model).guess.from_numpy(table)

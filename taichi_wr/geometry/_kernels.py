@@ -50,6 +50,11 @@ from taichi_wr.layout import (
 )
 from taichi_wr.types import (
     BIG,
+    GUESS_DY,
+    GUESS_HEADER,
+    GUESS_N,
+    GUESS_Y0,
+    GUESS_YAW_LIMIT,
     BLOCK_CHORD,
     BLOCK_DEV_HI,
     BLOCK_ETA_HI,
@@ -118,6 +123,7 @@ ContactTables = ti.types.argpack(
     yaw_sens=ti.types.ndarray(dtype=ti.f64, ndim=3),
     blocks=ti.types.ndarray(dtype=ti.f64, ndim=4),
     rail_max=ti.types.ndarray(dtype=ti.f64, ndim=5),
+    guess=ti.types.ndarray(dtype=ti.f64, ndim=3),
 )
 
 #: Scratch of the at-pose contact search: the contact-window state (B, 2, WIN_NCOL) and the gap
@@ -1519,7 +1525,7 @@ def roll_residual_range(cm: ti.template(), p: ti.i32, y: ti.f64, zc0: ti.f64, ro
         w = WheelCtx(b=0, p=p, k=k, y=y, zc0=zc0, zc=zc0, roll=roll, yaw=yaw)
         lo = 0
         hi = n - 1
-        if half > 0:
+        if half > 0 and centre[k] >= 0:
             lo = ti.max(centre[k] - half, 0)
             hi = ti.min(centre[k] + half, n - 1)
         searching = 1
@@ -1547,6 +1553,21 @@ def roll_residual_range(cm: ti.template(), p: ti.i32, y: ti.f64, zc0: ti.f64, ro
                     frac[k] = tk
         rate[k] = dmin_roll_rate(cm, w, axle, idx[k])
     return d[0] - d[1], rate[0] - rate[1], d, idx, frac
+
+
+@ti.func
+def first_window_centres(cm: ti.template(), p: ti.i32, y: ti.f64):
+    """Each wheel's guessed minimum (vec2 i32) for wheelset position y [m]: the nearest grid
+    position's entry of types.first_minimum_guess; -1 (search every point) off the grid, near a
+    jump of the minimum, or where the wheel has no rail below it there."""
+    centres = ti.Vector([-1, -1])
+    for k in ti.static(range(2)):
+        u = (y - cm.guess[p, k, GUESS_Y0]) / cm.guess[p, k, GUESS_DY]
+        n_y = ti.cast(cm.guess[p, k, GUESS_N], ti.i32)
+        if u >= 0.0 and u <= ti.cast(n_y - 1, ti.f64):  # False off the grid, and for NaN
+            j = ti.min(ti.cast(ti.floor(u + 0.5), ti.i32), n_y - 1)
+            centres[k] = ti.cast(cm.guess[p, k, GUESS_HEADER + j], ti.i32)
+    return centres
 
 
 @ti.func
@@ -1606,6 +1627,11 @@ def solve_roll(cm: ti.template(), search: ti.template(), p: ti.i32, y: ti.f64, y
     th_bad = 0.0
     centre = ti.Vector([0, 0])
     half_now = 0
+    if half > 0 and prescribed_roll == 0 and ti.abs(yaw) <= GUESS_YAW_LIMIT:
+        # The first evaluation (roll 0) searches each wheel's minimum around the minimum at roll and
+        # yaw 0 (types.first_minimum_guess), or every point where there is no guess (centre -1).
+        centre = first_window_centres(cm, p, y)
+        half_now = half
     if prescribed_roll == 1:
         theta = roll_value
     for _step in range(max_eval):
