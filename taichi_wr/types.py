@@ -676,7 +676,7 @@ def first_minimum_guess(model) -> np.ndarray:
     # exact, and the full (G, n) evaluation took 0.1-0.35 s per model at n = 1200-2400.
     stride = max(1, n // 300)
     near_coarse = np.arange(-stride, stride + 1)
-    rows = np.arange(n_y)[:, None]
+    rows = np.arange(n_y)
     for p in range(n_sets):
         for k in range(2):
             wheel = model.wheel[p, k]
@@ -685,8 +685,8 @@ def first_minimum_guess(model) -> np.ndarray:
             cand = np.clip(centre[:, None] + near_coarse[None, :], 0, n - 1)
             fine = _roll_zero_gaps(model, p, k, SIDE_SIGNS[k], wheel[cand], y[:, None])
             pick = np.argmin(fine, axis=1)
-            idx = cand[rows[:, 0], pick]
-            valid = fine[rows[:, 0], pick] < BIG
+            idx = cand[rows, pick]
+            valid = fine[rows, pick] < BIG
             eta = wheel[idx, WHEEL_ETA]
             jump = (np.abs(np.diff(eta)) > GUESS_JUMP_ETA) | (valid[1:] != valid[:-1])
             near = np.zeros(n_y, dtype=bool)

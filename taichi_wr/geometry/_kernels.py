@@ -290,9 +290,8 @@ def rail_cell(cm: ti.template(), p: ti.i32, k: ti.i32, q: ti.f64):
 
 @ti.func
 def grid_rail_z(cm: ti.template(), grid: ti.template(), p: ti.i32, k: ti.i32, q: ti.f64):
-    """:func:`rail_z` on the table's :data:`RailGrid` read before a loop over wheel points (the
-    same bits: the loop's stores to the gap buffer would otherwise reload the grid and repeat the
-    division 1 / dq at every point)."""
+    """:func:`rail_z` on the table's :data:`RailGrid`, read once before a loop over wheel points
+    (the same bits; rail_z reads the grid and divides 1 / dq at every call)."""
     j, t, dq, inside = grid_cell(grid, q)
     b = cm.rail[p, k, j, RAIL_DZDQ] * dq
     z = cm.rail[p, k, j, RAIL_Z] + t * (b + t * (cm.rail[p, k, j, RAIL_C2] + t * cm.rail[p, k, j, RAIL_C3]))
