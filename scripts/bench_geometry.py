@@ -21,17 +21,20 @@ first B) and the windowed search's ratio to it.
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-from taichi_wr import _runtime
-from taichi_wr.geometry import ContactOptions, solve_static
-from taichi_wr.layout import TrackLayout, build_contact_model
-from taichi_wr.profiles import read_profile
-
+# This tree's package, not the installed one (worktree comparisons: docs/validation.md).
 ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from taichi_wr import _runtime  # noqa: E402
+from taichi_wr.geometry import ContactOptions, solve_static  # noqa: E402
+from taichi_wr.layout import TrackLayout, build_contact_model  # noqa: E402
+from taichi_wr.profiles import read_profile  # noqa: E402
 
 
 def timed(fn):
