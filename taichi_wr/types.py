@@ -636,20 +636,6 @@ GUESS_Y0, GUESS_DY, GUESS_N = range(3)
 GUESS_HEADER = 3
 
 
-def _roll_zero_gaps(model, p, k, sign, wheel, y):
-    """Gaps [m] at roll and yaw 0 and centre height 0 of wheel points ``wheel`` (..., 6) of profile
-    set p, side k, at wheelset positions y (broadcast against the points' leading axes; BIG where no
-    rail lies below): geometry.reference.distance_function's expressions."""
-    from taichi_wr.geometry.reference import rail_lookup, tracing_line  # noqa: PLC0415
-    from taichi_wr.layout import WHEEL_ETA, WHEEL_R, WHEEL_TAND  # noqa: PLC0415
-
-    y = np.asarray(y, dtype=np.float64)
-    y = y[:, None] if y.ndim == 1 else y
-    _px, py, pz, ok = tracing_line(wheel[..., WHEEL_ETA], wheel[..., WHEEL_R], wheel[..., WHEEL_TAND], 0.0, 0.0)
-    zr, _, _, inside = rail_lookup(model.rail[p, k], model.rail_grid[p, k], sign * (y + py))
-    return np.where(ok & inside, pz - zr, BIG)
-
-
 def first_minimum_guess(model) -> np.ndarray:
     """(P, 2, GUESS_HEADER + G) per profile set and side, the wheel point of the smallest gap at roll
     0 and yaw 0 on a grid of wheelset positions y (GUESS_Y_HALF_RANGE, GUESS_Y_STEP), or -1: no
@@ -661,10 +647,12 @@ def first_minimum_guess(model) -> np.ndarray:
     point, so a wrong guess costs time, never exactness (docs/geometry.md, "Windowed search"). The
     minimum is that of the distance function (geometry.reference.distance_function), whose argmin
     does not depend on the centre height."""
-    from taichi_wr.layout import SIDE_SIGNS, WHEEL_ETA  # noqa: PLC0415 - no import cycle at module load
+    from taichi_wr.geometry.reference import distance_function  # noqa: PLC0415 - no import cycle at module load
+    from taichi_wr.layout import SIDE_SIGNS, WHEEL_ETA  # noqa: PLC0415
 
     n_y = int(round(2.0 * GUESS_Y_HALF_RANGE / GUESS_Y_STEP)) + 1
     y = -GUESS_Y_HALF_RANGE + GUESS_Y_STEP * np.arange(n_y)
+    zero = np.zeros(n_y)
     n_sets = model.wheel.shape[0]
     band = int(np.ceil(GUESS_JUMP_BAND / GUESS_Y_STEP))
     out = np.zeros((n_sets, 2, GUESS_HEADER + n_y))
@@ -679,11 +667,11 @@ def first_minimum_guess(model) -> np.ndarray:
     rows = np.arange(n_y)
     for p in range(n_sets):
         for k in range(2):
-            wheel = model.wheel[p, k]
-            coarse = _roll_zero_gaps(model, p, k, SIDE_SIGNS[k], wheel[::stride], y)
+            wheel, rail, grid, sign = model.wheel[p, k], model.rail[p, k], model.rail_grid[p, k], SIDE_SIGNS[k]
+            coarse, _ = distance_function(wheel[::stride], rail, grid, sign, y, zero, zero, zero)
             centre = np.argmin(coarse, axis=1) * stride
             cand = np.clip(centre[:, None] + near_coarse[None, :], 0, n - 1)
-            fine = _roll_zero_gaps(model, p, k, SIDE_SIGNS[k], wheel[cand], y[:, None])
+            fine, _ = distance_function(wheel[cand], rail, grid, sign, y, zero, zero, zero)
             pick = np.argmin(fine, axis=1)
             idx = cand[rows, pick]
             valid = fine[rows, pick] < BIG

@@ -873,10 +873,7 @@ def side_minimum_range(cm: ti.template(), w: ti.template(), axle: ti.template(),
     zc = w.zc0
     n = cm.wheel.shape[2]
     z_top = cm.grid[p, k, GRID_ZMAX]
-    q_lo = cm.grid[p, k, GRID_Q0]
-    inv_dq = 1.0 / cm.grid[p, k, GRID_DQ]
     grid = rail_grid(cm, p, k)
-    s_hi = cm.grid[p, k, GRID_N] - 1.0
     sign = side_sign(k)
     best = BIG
     best_i = 0
@@ -938,10 +935,10 @@ def side_minimum_range(cm: ti.template(), w: ti.template(), axle: ti.template(),
         else:
             px, py, pz, ok = tracing_point(cm.wheel[p, k, i, WHEEL_ETA], cm.wheel[p, k, i, WHEEL_R], cm.wheel[p, k, i, WHEEL_TAND], axle)
             q = sign * (y + py - 0.0)
-            s = (q - q_lo) * inv_dq
+            s = (q - grid.q0) * grid.inv_dq
             g_i = BIG
             exact = 1  # g_i is point_gap's value (the same expressions; BIG without a rail below)
-            if ok and s >= 0.0 and s <= s_hi:
+            if ok and s >= 0.0 and s <= grid.s_max:
                 if zc + pz - z_top < best:
                     zr, inside = grid_rail_z(cm, grid, p, k, q)
                     g = zc + pz - (zr + 0.0)
@@ -990,9 +987,7 @@ def finish_range_minimum(cm: ti.template(), w: ti.template(), axle: ti.template(
     k = w.k
     zc = w.zc0
     n = cm.wheel.shape[2]
-    q_lo = cm.grid[p, k, GRID_Q0]
-    inv_dq = 1.0 / cm.grid[p, k, GRID_DQ]
-    s_hi = cm.grid[p, k, GRID_N] - 1.0
+    grid = rail_grid(cm, p, k)
     best = best_in
     best_i = index_in
     g_left = neighbours[0]
@@ -1006,8 +1001,8 @@ def finish_range_minimum(cm: ti.template(), w: ti.template(), axle: ti.template(
         elif best_i == hi and hi < n - 1:
             edge = 2
     if best < BIG:
-        s = (best_q - q_lo) * inv_dq
-        if best_i == 0 or best_i == n - 1 or s < 1.0 or s > s_hi - 1.0:
+        s = (best_q - grid.q0) * grid.inv_dq
+        if best_i == 0 or best_i == n - 1 or s < 1.0 or s > grid.s_max - 1.0:
             best = BIG
             best_i = 0
     dmin = best
@@ -1336,10 +1331,7 @@ def span_contacts(cm: ti.template(), contact_out: ti.template(), w: ti.template(
     y = w.y
     zc = w.zc0
     sign = side_sign(k)
-    q_lo = cm.grid[p, k, GRID_Q0]
-    inv_dq = 1.0 / cm.grid[p, k, GRID_DQ]
     grid = rail_grid(cm, p, k)
-    s_hi = cm.grid[p, k, GRID_N] - 1.0
     z_top = cm.grid[p, k, GRID_ZMAX]
     r_first, r_last = table_range(cm, w, axle)
     rf = unrolled_frame(cm, p, k)
@@ -1396,8 +1388,8 @@ def span_contacts(cm: ti.template(), contact_out: ti.template(), w: ti.template(
             if blk_skip == 0:
                 px, py, pz, ok = tracing_point(cm.wheel[p, k, s, WHEEL_ETA], cm.wheel[p, k, s, WHEEL_R], cm.wheel[p, k, s, WHEEL_TAND], axle)
                 q = sign * (y + py - 0.0)
-                ss = (q - q_lo) * inv_dq  # rail_cell's table coordinate: the same inside test
-                if ok and ss >= 0.0 and ss <= s_hi:
+                ss = (q - grid.q0) * grid.inv_dq  # rail_cell's table coordinate: the same inside test
+                if ok and ss >= 0.0 and ss <= grid.s_max:
                     zr, inside = grid_rail_z(cm, grid, p, k, q)
                     g_raw = zc + pz - (zr + 0.0)  # point_gap's expression
                     if g_raw < g_min:
@@ -1837,9 +1829,8 @@ def side_minimum_window(cm: ti.template(), w: ti.template(), rf: ti.template(), 
     zc = w.zc0
     axle = axle_direction(w.roll, w.yaw)
     n = cm.wheel.shape[2]
-    q_lo = cm.grid[p, k, GRID_Q0]
-    inv_dq = 1.0 / cm.grid[p, k, GRID_DQ]
-    s_hi = cm.grid[p, k, GRID_N] - 1.0
+    grid = rail_grid(cm, p, k)
+    q_lo = grid.q0
     sign = side_sign(k)
     best = BIG
     best_i = 0
@@ -1863,7 +1854,6 @@ def side_minimum_window(cm: ti.template(), w: ti.template(), rf: ti.template(), 
     r_t = 0.0
     r_g = BIG
     r_q = 0.0
-    grid = rail_grid(cm, p, k)
     for i in range(lo, hi + 1):
         px, py, pz, ok = tracing_point(cm.wheel[p, k, i, WHEEL_ETA], cm.wheel[p, k, i, WHEEL_R], cm.wheel[p, k, i, WHEEL_TAND], axle)
         q = sign * (y + py - rf.dy)
@@ -1896,7 +1886,7 @@ def side_minimum_window(cm: ti.template(), w: ti.template(), rf: ti.template(), 
             # that end (BOUND_Z_END_*: if it moves onto the table, by at most the reach, it is at
             # least that high above it), a margin like an in-table point's with the end's slope.
             # Either bound suffices, so the larger margin holds.
-            d_edge = ti.max(q_lo - qt, qt - (q_lo + ti.cast(nv - 1, ti.f64) * cm.grid[p, k, GRID_DQ]))
+            d_edge = ti.max(q_lo - qt, qt - (q_lo + grid.s_max * grid.dq))
             m = ti.max(ti.Vector([0.5 * d_edge, 0.5 * d_edge / cm.yaw_sens[p, k, i]]), 0.0)
             if ok and rf.rolled == 0:
                 end = 0
@@ -1907,7 +1897,7 @@ def side_minimum_window(cm: ti.template(), w: ti.template(), rf: ti.template(), 
                 m1e = (zc + pz - (z_end + rf.dz) - floor) / (2.0 * (1.0 + cm.slope_near[p, k, end]))
                 m = ti.max(m, ti.Vector([m1e, m1e / cm.yaw_sens[p, k, i]]))
             if g < BIG:
-                j = ti.cast(ti.min(ti.max((qt - q_lo) * inv_dq, 0.0), ti.cast(nv - 1, ti.f64)), ti.i32)
+                j = ti.cast(ti.min(ti.max((qt - q_lo) * grid.inv_dq, 0.0), grid.s_max), ti.i32)
                 slope1 = 1.0 + cm.slope_near[p, k, j]
                 # Over a steep rail a point's gap changes fast with lateral motion; taking such
                 # points into the window while g < skin (1 + S) keeps every outside margin
@@ -1926,8 +1916,8 @@ def side_minimum_window(cm: ti.template(), w: ti.template(), rf: ti.template(), 
             last = i
             suffix = ti.Vector([BIG, BIG])
     if best < BIG:
-        s = (best_q - q_lo) * inv_dq
-        if best_i == 0 or best_i == n - 1 or s < 1.0 or s > s_hi - 1.0:
+        s = (best_q - q_lo) * grid.inv_dq
+        if best_i == 0 or best_i == n - 1 or s < 1.0 or s > grid.s_max - 1.0:
             best = BIG
             best_i = 0
     dmin = best

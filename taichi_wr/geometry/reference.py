@@ -139,17 +139,18 @@ def distance_function(wheel, table, grid, sign, y, zc, roll, yaw, rail_dy=0.0, r
     """dz_i for every wheel point of one side at the given poses.
 
     Args:
-        wheel: (n, 6) wheel table of the side; table, grid: its rail table and grid; sign: +1 left,
+        wheel: (n, 6) wheel table of the side, or (B, m, 6) a subset of its points per pose;
+            table, grid: its rail table and grid; sign: +1 left,
             -1 right; y, zc, roll, yaw: (B,) wheelset lateral position, centre height [m], roll and
             yaw [rad]; rail_dy, rail_dz: rail lateral/vertical displacement [m], (B,) or scalar.
 
     Returns:
-        (dz, y_track) both (B, n); dz = BIG where the point has no rail below it.
+        (dz, y_track) both (B, n) (or (B, m)); dz = BIG where the point has no rail below it.
     """
     y, zc, roll, yaw = (np.asarray(a, dtype=np.float64)[:, None] for a in (y, zc, roll, yaw))
     rail_dy = np.asarray(rail_dy, dtype=np.float64).reshape(-1, 1) if np.ndim(rail_dy) else rail_dy
     rail_dz = np.asarray(rail_dz, dtype=np.float64).reshape(-1, 1) if np.ndim(rail_dz) else rail_dz
-    px, py, pz, ok = tracing_line(wheel[:, WHEEL_ETA], wheel[:, WHEEL_R], wheel[:, WHEEL_TAND], roll, yaw)
+    px, py, pz, ok = tracing_line(wheel[..., WHEEL_ETA], wheel[..., WHEEL_R], wheel[..., WHEEL_TAND], roll, yaw)
     yt = y + py
     zr, _, _, inside = rail_lookup(table, grid, sign * (yt - rail_dy))
     dz = np.where(ok & inside, zc + pz - (zr + rail_dz), BIG)
