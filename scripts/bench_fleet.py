@@ -4,7 +4,7 @@ vehicles W in one kernel launch, and static poses/s against the batch size.
 
 Usage:
     python scripts/bench_fleet.py [--arch cpu|cuda] [--worlds 1,8,64,512] [--budget 2.0]
-        [--n-points 400] [--track rigid|flexible] [--poses 64,512,4096,32768] [--skip-static]
+        [--n-points 400] [--track rigid|flexible] [--dt 1e-4] [--poses 64,512,4096,32768] [--skip-static]
 
 Fleet: the CRH2 car of scenes/crh2_r400_v100.toml (online multi-point contact, contact window,
 dt = 1e-4 s), W worlds with W different speeds (70..130 km/h) in one Simulation, on the rigid
@@ -12,6 +12,10 @@ track, starting on the tangent. Each W runs ``budget`` vehicle-seconds in all (a
 per world), so small W run long and large W short; the compile (or offline-cache load) and the
 initial state are timed apart and left out of the rate. Goal (issue 10): >= 20 vehicle-seconds
 per wall second at the best W on the rigid track.
+
+``--dt``: the time step [s] (default: the scene's 1e-4 s); ``--dt 1e-4,2e-4`` runs the rows at each.
+On the rigid track 2e-4 s changes the R400 run's peaks about as much as 1e-4 does against
+5e-5 s (docs/timeloop.md, "The time step on the rigid track"); the flexible track needs 1e-4 s.
 
 ``--track flexible``: the same on the flexible Zhai track (``[simulation] track = "flexible"``,
 docs/track.md; the scene's ``[flexible_track]`` defaults), stepped in the same launch.
@@ -89,25 +93,29 @@ def main(argv=None) -> int:
     parser.add_argument("--budget", type=float, default=2.0, help="vehicle-seconds simulated per W (default 2)")
     parser.add_argument("--n-points", type=int, default=400, help="wheel points per wheel (the CRH2 scenes' 400)")
     parser.add_argument("--track", default="rigid", choices=("rigid", "flexible"))
+    parser.add_argument("--dt", default=None, help="time step(s) [s], comma-separated (default: the scene's)")
     parser.add_argument("--poses", default="64,512,4096,32768")
     parser.add_argument("--skip-static", action="store_true")
     parser.add_argument("--skip-fleet", action="store_true")
     args = parser.parse_args(argv)
     _runtime.init(args.arch, offline_cache_dir=str(ROOT / ".ti_cache"))
-    print(f"arch {args.arch}; CRH2, online multi-point contact, dt 1e-4 s, n_points {args.n_points}")
+    print(f"arch {args.arch}; CRH2, online multi-point contact, n_points {args.n_points}")
     if not args.skip_fleet:
         if args.track == "flexible" and "flexible" not in _CHOICES.get(("simulation", "track"), ()):
             print("flexible track: not available on this branch ([simulation] track has only 'rigid'); rows skipped")
         else:
             overrides = [f"contact.n_points={args.n_points}", f'simulation.track="{args.track}"']
-            scene = load_scene(SCENE, overrides)
-            print(f"{'track':>8} {'W':>5} {'vehicle-s':>10} {'wall s':>8} {'veh-s/s':>8} {'us/world-step':>13} "
-                  f"{'setup s':>8} {'compile s':>9}")
-            for w in (int(v) for v in args.worlds.split(",")):
-                r = fleet_rate(scene, w, args.budget)
-                print(f"{args.track:>8} {w:5d} {r['vehicle_s']:10.3f} {r['wall_s']:8.2f} {r['rate']:8.3f} "
-                      f"{1e6 * r['wall_s'] / r['steps']:13.1f} {r['setup_s']:8.2f} {r['compile_s']:9.2f}"
-                      + ("" if r["ok"] == w else f"  ({w - r['ok']} worlds stopped)"), flush=True)
+            steps = [None] if args.dt is None else [float(v) for v in args.dt.split(",")]
+            print(f"{'track':>8} {'dt s':>8} {'W':>5} {'vehicle-s':>10} {'wall s':>8} {'veh-s/s':>8} "
+                  f"{'us/world-step':>13} {'setup s':>8} {'compile s':>9}")
+            for dt in steps:
+                scene = load_scene(SCENE, overrides + ([] if dt is None else [f"simulation.dt_s={dt!r}"]))
+                for w in (int(v) for v in args.worlds.split(",")):
+                    r = fleet_rate(scene, w, args.budget)
+                    print(f"{args.track:>8} {scene.simulation.dt_s:8.1e} {w:5d} {r['vehicle_s']:10.3f} {r['wall_s']:8.2f} "
+                          f"{r['rate']:8.3f} {1e6 * r['wall_s'] / r['steps']:13.1f} {r['setup_s']:8.2f} "
+                          f"{r['compile_s']:9.2f}" + ("" if r["ok"] == w else f"  ({w - r['ok']} worlds stopped)"),
+                          flush=True)
     if not args.skip_static:
         print(f"static solve_static, LMA hollow / 60E1, n_points {args.n_points}")
         print(f"{'B':>7} {'wall s':>8} {'poses/s':>10}")
