@@ -3,14 +3,18 @@
 vehicles W in one kernel launch, and static poses/s against the batch size.
 
 Usage:
-    python scripts/bench_fleet.py [--arch cpu|cuda] [--worlds 1,8,64,512] [--budget 2.0]
+    python scripts/bench_fleet.py [--arch cpu|cuda] [--worlds 1,8,64,512] [--budget 2.0 | --world-seconds 1.0]
         [--n-points 400] [--track rigid|flexible] [--dt 1e-4] [--poses 64,512,4096,32768] [--skip-static]
 
 Fleet: the CRH2 car of scenes/crh2_r400_v100.toml (online multi-point contact, contact window,
 dt = 1e-4 s), W worlds with W different speeds (70..130 km/h) in one Simulation, on the rigid
 track, starting on the tangent. Each W runs ``budget`` vehicle-seconds in all (at least 200 steps
 per world), so small W run long and large W short; the compile (or offline-cache load) and the
-initial state are timed apart and left out of the rate. Goal (issue 10): >= 20 vehicle-seconds
+initial state are timed apart and left out of the rate. A world's cost per step depends on how far
+it has run (its first steps settle from the initial state with more full contact scans; on the
+curve the outer wheel's contact window is twice the inner's), so rows of different W with one
+budget compare different stretches of the route: ``--world-seconds T`` instead gives every world
+the same T seconds (W T vehicle-seconds per row), which compares W alone. Goal (issue 10): >= 20 vehicle-seconds
 per wall second at the best W on the rigid track.
 
 ``--dt``: the time step [s] (default: the scene's 1e-4 s); ``--dt 1e-4,2e-4`` runs the rows at each.
@@ -43,13 +47,13 @@ from taichi_wr.scene import _CHOICES, load_scene  # noqa: E402
 SCENE = ROOT / "scenes" / "crh2_r400_v100.toml"
 
 
-def fleet_rate(scene, worlds: int, budget: float) -> dict:
+def fleet_rate(scene, worlds: int, budget: float, world_seconds: float | None = None) -> dict:
     from taichi_wr.io import build_model  # noqa: PLC0415
     from taichi_wr.sim.simulate import Simulation, SimulationOptions  # noqa: PLC0415
     from taichi_wr.track.route import Route  # noqa: PLC0415
 
     sim_cfg = scene.simulation
-    t_steps = max(budget / worlds, 200 * sim_cfg.dt_s)
+    t_steps = max(budget / worlds if world_seconds is None else world_seconds, 200 * sim_cfg.dt_s)
     speeds = np.linspace(70.0, 130.0, worlds) / 3.6 if worlds > 1 else np.array([100.0 / 3.6])
     # the fastest world travels t_steps; every world then runs about that long (distance / speed)
     distance = float(speeds.min() * t_steps)
@@ -91,6 +95,8 @@ def main(argv=None) -> int:
     parser.add_argument("--arch", default="cpu", choices=("cpu", "cuda"))
     parser.add_argument("--worlds", default="1,8,64,512")
     parser.add_argument("--budget", type=float, default=2.0, help="vehicle-seconds simulated per W (default 2)")
+    parser.add_argument("--world-seconds", type=float, default=None,
+                        help="seconds simulated by every world instead of a budget per W (same route stretch for every W)")
     parser.add_argument("--n-points", type=int, default=400, help="wheel points per wheel (the CRH2 scenes' 400)")
     parser.add_argument("--track", default="rigid", choices=("rigid", "flexible"))
     parser.add_argument("--dt", default=None, help="time step(s) [s], comma-separated (default: the scene's)")
@@ -111,7 +117,7 @@ def main(argv=None) -> int:
             for dt in steps:
                 scene = load_scene(SCENE, overrides + ([] if dt is None else [f"simulation.dt_s={dt!r}"]))
                 for w in (int(v) for v in args.worlds.split(",")):
-                    r = fleet_rate(scene, w, args.budget)
+                    r = fleet_rate(scene, w, args.budget, args.world_seconds)
                     print(f"{args.track:>8} {scene.simulation.dt_s:8.1e} {w:5d} {r['vehicle_s']:10.3f} {r['wall_s']:8.2f} "
                           f"{r['rate']:8.3f} {1e6 * r['wall_s'] / r['steps']:13.1f} {r['setup_s']:8.2f} "
                           f"{r['compile_s']:9.2f}" + ("" if r["ok"] == w else f"  ({w - r['ok']} worlds stopped)"),
