@@ -395,6 +395,25 @@ def stop_messages(summary: dict) -> list[str]:
     ]
 
 
+#: A derailment this soon after the start [s] on irregular track is the start on displaced rails.
+EARLY_DERAILMENT_S = 0.05
+
+
+def start_on_irregular_track_hint(summary: dict) -> str:
+    """A hint for a run that derailed within EARLY_DERAILMENT_S of its start on irregular track
+    without a fade from perfect track (the run starts from the equilibrium on perfect rails, so
+    rails displaced by millimetres under a settled wheel mean a Hertz force of MN, or a lifted
+    wheel, at the first step: docs/irregularities.md, "Start on perfect track"); else ""."""
+    irr = summary.get("irregularities") or {}
+    early = [e for e in summary.get("events", []) if e.get("status") == "derailed" and e.get("time_s", 1.0) < EARLY_DERAILMENT_S]
+    if irr.get("source", "none") == "none" or not early or irr.get("fade_in_m", 0.0) > 0.0:
+        return ""
+    return ("hint: the run derailed within 50 ms of its start on irregular track without a fade-in: it starts from "
+            "the equilibrium on perfect rails; set [irregularities] fade_start_m at or beyond the leading wheelset's "
+            "start station (20 m for the CRH2 from s = 0) and fade_in_m (e.g. 20), docs/irregularities.md "
+            "\"Start on perfect track\"")
+
+
 def print_dynamics(summary: dict, out) -> None:
     """The summary table the CLI prints."""
     print(f"{summary['name']}: {summary['method']}, {summary['speed_kmh']:g} km/h, {summary['distance_m']:.1f} m in "
@@ -419,6 +438,9 @@ def print_dynamics(summary: dict, out) -> None:
     if irr.get("source", "none") != "none":
         rms = ", ".join(f"{k[:-7]} {v:.2f}" for k, v in irr.items() if k.endswith("_rms_mm"))
         print(f"irregularities: {irr['source']} seed {irr['seed']} (rms mm: {rms})", file=out)
+        hint = start_on_irregular_track_hint(summary)
+        if hint:
+            print(hint, file=out)
     print_assessment(summary.get("assessment") or {}, out)
     for key, value in summary.get("files", {}).items():
         print(f"{key}: {value}", file=out)

@@ -139,3 +139,27 @@ def test_dynamics_run_with_irregularities_records_seed_and_assessment(tmp_path, 
     assert inputs["curve_section_m"] == pytest.approx([110.0, 300.0])
     assert math.degrees(inputs["flange_angle_rad"]) == pytest.approx(70.0, abs=0.5)  # the LMA's flange
     assert np.isfinite(assessment["settings"]["nadal_limit"])
+
+
+def test_derailment_at_the_start_on_irregular_track_prints_a_hint(tmp_path, capsys):
+    """German high without a fade: the run starts from the equilibrium on perfect rails, the
+    displaced rails lift a wheel past the derailment limit at the first step, and the CLI says why
+    and which keys help (docs/irregularities.md, "Start on perfect track")."""
+    from taichi_wr.dynamics import start_on_irregular_track_hint
+
+    out = tmp_path / "out"
+    main(["run", str(ROOT / "scenes" / "crh2_r400_v100.toml"), "--out", str(out), "--quiet",
+          "-o", "simulation.distance_m=3.0", "-o", "simulation.compare_single_point=false",
+          "-o", "simulation.track=rigid", "-o", "irregularities.source=german-high", "-o", "irregularities.seed=1"])
+    captured = capsys.readouterr()
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["events"][0]["status"] == "derailed" and summary["events"][0]["time_s"] < 0.01
+    assert "hint: the run derailed within 50 ms of its start on irregular track" in captured.out
+    assert "fade_start_m" in captured.out and "fade_in_m" in captured.out
+    # no hint with a fade-in, on perfect track, or for a derailment later in the run
+    assert start_on_irregular_track_hint(summary)
+    faded = {**summary, "irregularities": {**summary["irregularities"], "fade_in_m": 20.0}}
+    assert start_on_irregular_track_hint(faded) == ""
+    assert start_on_irregular_track_hint({**summary, "irregularities": {"source": "none"}}) == ""
+    late = {**summary, "events": [{**summary["events"][0], "time_s": 1.5}]}
+    assert start_on_irregular_track_hint(late) == ""
