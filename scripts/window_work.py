@@ -6,6 +6,7 @@ compared across rules and skins on a noisy machine; the trajectories are identic
 (the rule is exact), which the script checks. docs/timeloop.md "The contact window".
 
 Usage: python scripts/window_work.py [--scene S] [--start 120] [--distance 20] [--skins 1.25e-4,1e-3]
+       [--track rigid|flexible] [-o KEY=VALUE ...]
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ def main(argv=None) -> int:
     p.add_argument("--distance", type=float, default=20.0, help="run length [m]")
     p.add_argument("--skins", default="", help="comma-separated skins [m] (default: the options default)")
     p.add_argument("--track", default="rigid", choices=("rigid", "flexible"))
+    p.add_argument("-o", dest="overrides", action="append", default=[], help="scene override KEY=VALUE")
     args = p.parse_args(argv)
 
     from taichi_wr.dynamics import build_simulation  # noqa: PLC0415
@@ -35,7 +37,8 @@ def main(argv=None) -> int:
     from taichi_wr.scene import load_scene  # noqa: PLC0415
 
     scene = load_scene(args.scene, [f"simulation.distance_m={args.distance}", "simulation.compare_single_point=false",
-                                    f"simulation.start_m={args.start}", f"simulation.track={args.track}"])
+                                    f"simulation.start_m={args.start}", f"simulation.track={args.track}",
+                                    *args.overrides])
     sim, _ = build_simulation(scene)
     skins = [float(x) for x in args.skins.split(",")] if args.skins else [sim.options.window_skin]
     reference = None

@@ -24,7 +24,7 @@ def _run(skin, start, distance):
     return sim.q.to_numpy(), sim.qd.to_numpy(), res, sim._work_arrays["win"].to_numpy()
 
 
-@pytest.mark.parametrize("skin", [1e-3, 1.25e-4])
+@pytest.mark.parametrize("skin", [1e-3, SimulationOptions().window_skin])
 def test_window_equals_every_point_in_the_transition(skin):
     """1000 steps entering the curve (carbody at 100-102.8 m of the default route: transition end,
     flange contact building up on the leading outer wheel), multi- and single-point worlds; at
@@ -56,7 +56,7 @@ def test_window_equals_every_point_when_points_come_onto_the_rail():
     from test_irregularities_sim import sinusoid_irregularity
 
     results = []
-    for skin in (0.0, 1.25e-4):
+    for skin in (0.0, SimulationOptions().window_skin):
         sim = Simulation(sc.cone(0.05), sc.free_wheelset_vehicle(), sc.tangent_route(), speeds=10.0, distance=1.2,
                          start=20.0, contact=sc.contact(kalker_factor=5.0),
                          options=SimulationOptions(steps_per_launch=600, log_every=10, window_skin=skin),
@@ -66,3 +66,37 @@ def test_window_equals_every_point_when_points_come_onto_the_rail():
     np.testing.assert_array_equal(results[1][0], results[0][0])
     np.testing.assert_array_equal(results[1][1], results[0][1])
     assert (results[1][2][:, :, WIN_SCANS] < 0.5 * results[0][2][:, :, WIN_SCANS]).all()
+
+
+def test_adaptive_skin_keeps_the_every_point_results():
+    """The wheels' own skins (geometry._kernels.adapted_skin): on the R400 arc from s = 150 m (the
+    CRH2 scene, rigid track, 15 m, multi- and single-point worlds), windows end after long and
+    short lives, so the skins move (some halve, some come back), always within
+    [WINDOW_SKIN_MIN, WINDOW_SKIN_MAX] of the scene's skin; the trajectories and logs equal the
+    every-point run's bit for bit (the rule is exact for every skin, and the adaptation changes the
+    skin only at a full scan)."""
+    import dataclasses
+    from pathlib import Path
+
+    from taichi_wr.dynamics import build_simulation
+    from taichi_wr.geometry._kernels import WIN_SKIN, WINDOW_SKIN_MAX, WINDOW_SKIN_MIN
+    from taichi_wr.scene import load_scene
+
+    scene = load_scene(Path(__file__).resolve().parent.parent / "scenes" / "crh2_r400_v100.toml",
+                       ["simulation.track=rigid", "simulation.start_m=150.0", "simulation.distance_m=15.0"])
+    sim, _ = build_simulation(scene)
+    base = sim.options.window_skin
+    runs = []
+    for skin in (base, 0.0):
+        sim.options = dataclasses.replace(sim.options, window_skin=skin)
+        sim._build_device()
+        sim.reset()
+        res = sim.run()
+        assert (res.status == 0).all()
+        runs.append((sim.q.to_numpy(), sim.qd.to_numpy(), np.nan_to_num(res.log), sim._work_arrays["win"].to_numpy()))
+    skins = runs[0][3][:, :, WIN_SKIN] / base
+    assert (skins >= WINDOW_SKIN_MIN).all() and (skins <= WINDOW_SKIN_MAX).all()
+    assert (skins < 1.0).any()  # else this test would not test the adaptation
+    assert (runs[0][3][:, :, WIN_SCANS] < 0.2 * runs[1][3][:, :, WIN_SCANS]).all()
+    for a, b in zip(runs[0][:3], runs[1][:3]):
+        np.testing.assert_array_equal(a, b)

@@ -151,10 +151,12 @@ BOUND_NCOL = 10
 #: lateral, roll, yaw; rail lateral, vertical, roll).
 #: WIN_MARGIN: the per-point rescan margin of that scan [m] (wheel_contacts_window); WIN_SCANS and
 #: WIN_POINTS count the full scans and the wheel points evaluated since the window state was
-#: zeroed (diagnostics: where the contact search's time goes).
+#: zeroed (diagnostics: where the contact search's time goes). WIN_SKIN: the wheel's own skin [m]
+#: (0: not set yet, the caller's skin), WIN_AGE: steps its current window has been used
+#: (the adaptive skin, wheel_contacts_window).
 (WIN_VALID, WIN_LO, WIN_HI, WIN_ZC, WIN_Y, WIN_ROLL, WIN_YAW, WIN_RAIL_DY, WIN_RAIL_DZ, WIN_RAIL_ROLL, WIN_MARGIN,
- WIN_YAW_MARGIN, WIN_SCANS, WIN_POINTS) = range(14)
-WIN_NCOL = 14
+ WIN_YAW_MARGIN, WIN_SCANS, WIN_POINTS, WIN_SKIN, WIN_AGE) = range(16)
+WIN_NCOL = 16
 #: Points on each side of the in-skin span that the window keeps (the parabola refinement and the
 #: minimum test of a penetrating point read its two neighbours on each side).
 WINDOW_DILATION = 2
@@ -168,6 +170,16 @@ WINDOW_BOUND_SHARE = 0.5
 #: step on the R400 run among 0, 3, 10, 30 and 46 (docs/timeloop.md); any value gives the same
 #: results (the rule is exact for every window).
 WINDOW_SLOPE_CAP = 30.0
+#: The adaptive skin: each wheel keeps its own skin, between WINDOW_SKIN_MIN and WINDOW_SKIN_MAX
+#: times the caller's. When a window ends (the next step needs a full scan) after fewer than
+#: WINDOW_AGE_SHORT steps, the next window's skin is doubled (the full scans' cost, ~n points each,
+#: outweighs the window's points); after more than WINDOW_AGE_LONG steps it is halved (the window
+#: can be narrower). Any skin gives the same results (the rule is exact for every window): the
+#: skin changes only the work (docs/timeloop.md, "The adaptive skin").
+WINDOW_SKIN_MIN = 0.25
+WINDOW_SKIN_MAX = 1.0
+WINDOW_AGE_SHORT = 40.0
+WINDOW_AGE_LONG = 120.0
 
 #: One wheel being evaluated: wheelset b, profile set p, side k, wheelset lateral position y [m],
 #: centre height zc0 at which gaps are measured and zc at which positions are reported [m], roll
@@ -2087,6 +2099,19 @@ def scan_range(cm: ti.template(), w: ti.template(), rf: ti.template()):
 
 
 @ti.func
+def adapted_skin(age: ti.f64, skin_w: ti.f64, skin: ti.f64) -> ti.f64:
+    """The skin [m] of a wheel's next window when its window of ``age`` steps (skin ``skin_w``) has
+    ended: doubled after a short life, halved after a long one, within WINDOW_SKIN_MIN..MAX times
+    the caller's ``skin`` (see WINDOW_AGE_SHORT)."""
+    s = skin_w
+    if age < WINDOW_AGE_SHORT:
+        s = ti.min(2.0 * skin_w, WINDOW_SKIN_MAX * skin)
+    elif age > WINDOW_AGE_LONG:
+        s = ti.max(0.5 * skin_w, WINDOW_SKIN_MIN * skin)
+    return s
+
+
+@ti.func
 def wheel_contacts_window(cm: ti.template(), search: ti.template(), contact_out: ti.template(), side_out: ti.template(), w: ti.template(), rf: ti.template(), win: ti.template(), gaps: ti.template(), skin: ti.f64):
     """Contacts of one wheel at a given pose and rail state (the dynamics step's contact search).
 
@@ -2100,7 +2125,9 @@ def wheel_contacts_window(cm: ti.template(), search: ti.template(), contact_out:
     Points are evaluated over a window when the time loop provides one (skin > 0); at-pose calls
     from Python pass skin 0: every call a scan of the points over the rail table (:func:`scan_range`).
 
-    The window is the span of points whose gap was below ``skin`` at the last full scan, widened by
+    The window is the span of points whose gap was below the wheel's skin at the last full scan
+    (win[.., WIN_SKIN]: ``skin`` at first, then :func:`adapted_skin` of the last window's life at
+    every full scan that ends a window; any skin gives the same results), widened by
     WINDOW_DILATION points. A point i outside the in-skin span (the dilation points included: their
     neighbours outside the window must stay out of contact too, and an overlap region must close
     inside the window) had a gap g_i >= skin then, and its gap can have
@@ -2127,6 +2154,10 @@ def wheel_contacts_window(cm: ti.template(), search: ti.template(), contact_out:
     hi = n - 1
     if skin <= 0.0:
         lo, hi = scan_range(cm, w, rf)
+    # The wheel's own skin (adaptive, see WINDOW_AGE_SHORT); the caller's until it has one.
+    skin_w = skin
+    if skin > 0.0 and win[b, k, WIN_SKIN] > 0.0:
+        skin_w = win[b, k, WIN_SKIN]
     if skin > 0.0 and win[b, k, WIN_VALID] > 0.5:
         vertical, across, yaw_term, within = window_motion(cm, w, rf, win)
         if (within == 1 and across + cm.bounds[w.p, k, BOUND_YAW_SENS] * yaw_term <= WINDOW_LATERAL_REACH
@@ -2134,17 +2165,25 @@ def wheel_contacts_window(cm: ti.template(), search: ti.template(), contact_out:
             full = 0
             lo = ti.cast(win[b, k, WIN_LO], ti.i32)
             hi = ti.cast(win[b, k, WIN_HI], ti.i32)
-    dmin, imin, tmin, first, last, margin = side_minimum_window(cm, w, rf, gaps, lo, hi, skin)
+        else:
+            skin_w = adapted_skin(win[b, k, WIN_AGE], skin_w, skin)
+    dmin, imin, tmin, first, last, margin = side_minimum_window(cm, w, rf, gaps, lo, hi, skin_w)
     if full == 0 and not (dmin < 0.0):
         full = 1
+        skin_w = adapted_skin(win[b, k, WIN_AGE], skin_w, skin)
         win[b, k, WIN_POINTS] += ti.cast(hi - lo + 1, ti.f64)
         lo = 0
         hi = n - 1
-        dmin, imin, tmin, first, last, margin = side_minimum_window(cm, w, rf, gaps, lo, hi, skin)
+        dmin, imin, tmin, first, last, margin = side_minimum_window(cm, w, rf, gaps, lo, hi, skin_w)
     win[b, k, WIN_POINTS] += ti.cast(hi - lo + 1, ti.f64)
+    if full == 0:
+        win[b, k, WIN_AGE] += 1.0
     if full == 1:
         win[b, k, WIN_SCANS] += 1.0
         win[b, k, WIN_VALID] = 0.0
+        win[b, k, WIN_AGE] = 0.0
+        if skin > 0.0:
+            win[b, k, WIN_SKIN] = skin_w
         if skin > 0.0 and first >= 0:
             win[b, k, WIN_VALID] = 1.0
             win[b, k, WIN_MARGIN] = margin[0]

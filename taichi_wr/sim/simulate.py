@@ -67,6 +67,8 @@ class SimulationOptions:
             between full scans only the points whose gap was within the skin are evaluated, with a
             rescan rule that keeps the results those of the full scan
             (geometry._kernels.wheel_contacts_window; the skin changes the work, not the results).
+            Each wheel starts with this skin and adapts its own between a quarter of it and it
+            (halved after a long-lived window, doubled back after a short one).
         track_tables: on a flexible track, evaluate its right-hand side by the per-step sine tables
             (``track._flexible_kernels.track_accelerations_tab_ti``, default) or by the per-sleeper
             recurrence (``track_accelerations_ti``, the first implementation): the same bits, the
