@@ -408,7 +408,8 @@ def start_on_irregular_track_hint(summary: dict) -> str:
     early = [e for e in summary.get("events", []) if e.get("status") == "derailed" and e.get("time_s", 1.0) < EARLY_DERAILMENT_S]
     if irr.get("source", "none") == "none" or not early or irr.get("fade_in_m", 0.0) > 0.0:
         return ""
-    return ("hint: the run derailed within 50 ms of its start on irregular track without a fade-in: it starts from "
+    return (f"hint: the run derailed within {1e3 * EARLY_DERAILMENT_S:.0f} ms of its start on irregular track without "
+            "a fade-in: it starts from "
             "the equilibrium on perfect rails; set [irregularities] fade_start_m at or beyond the leading wheelset's "
             "start station (20 m for the CRH2 from s = 0) and fade_in_m (e.g. 20), docs/irregularities.md "
             "\"Start on perfect track\"")

@@ -295,6 +295,15 @@ def grid_cell(grid: ti.template(), q: ti.f64):
 
 
 @ti.func
+def over_table_interior(grid: ti.template(), q: ti.f64):
+    """Whether outward position q lies at least one cell inside both ends of the rail table of a
+    :data:`RailGrid`: a minimum over the first or last cell lies where the profile was cut off,
+    and the real contact is outside the table (the minima drop it)."""
+    s = (q - grid.q0) * grid.inv_dq
+    return s >= 1.0 and s <= grid.s_max - 1.0
+
+
+@ti.func
 def rail_cell(cm: ti.template(), p: ti.i32, k: ti.i32, q: ti.f64):
     """Table cell j, local coordinate t in [0, 1], spacing dq and inside flag of outward position q."""
     return grid_cell(rail_grid(cm, p, k), q)
@@ -502,13 +511,10 @@ def other_minimum(cm: ti.template(), w: ti.template(), rf: ti.template(), dmin: 
     minimum a few micrometres above the discrete one then dips below it between two points; the
     roll iteration and the contacts see that dip (else a contact's gap could be below zero). The
     last cells of the rail table are excluded as for the discrete minimum."""
-    p = w.p
-    k = w.k
-    s = (r_q - cm.grid[p, k, GRID_Q0]) * (1.0 / cm.grid[p, k, GRID_DQ])
     d_out = dmin
     i_out = best_i
     t_out = t
-    if dmin < BIG and r_i >= 0 and r_i != best_i and s >= 1.0 and s <= cm.grid[p, k, GRID_N] - 2.0:
+    if dmin < BIG and r_i >= 0 and r_i != best_i and over_table_interior(rail_grid(cm, w.p, w.k), r_q):
         v, tv = polished_minimum(cm, w, rf, r_i, r_t, r_g, 0.0, zc, axle)
         if v < dmin:
             d_out = v
@@ -536,9 +542,7 @@ def side_minimum(cm: ti.template(), w: ti.template(), rf: ti.template()):
     axle = axle_direction(w.roll, w.yaw)
     n = cm.wheel.shape[2]
     z_top = rf.top + rf.dz
-    q_lo = cm.grid[p, k, GRID_Q0]
-    inv_dq = 1.0 / cm.grid[p, k, GRID_DQ]
-    s_hi = cm.grid[p, k, GRID_N] - 1.0
+    grid = rail_grid(cm, p, k)
     sign = side_sign(k)
     best = BIG
     best_i = 0
@@ -557,9 +561,9 @@ def side_minimum(cm: ti.template(), w: ti.template(), rf: ti.template()):
         q = sign * (y + py - rf.dy)
         g_i = BIG
         if rf.rolled == 0:
-            s = (q - q_lo) * inv_dq  # the same table coordinate as rail_cell computes
-            if ok and s >= 0.0 and s <= s_hi and zc + pz - z_top < best:
-                zr, inside = rail_z(cm, p, k, q)
+            s = (q - grid.q0) * grid.inv_dq  # the same table coordinate as rail_cell computes
+            if ok and s >= 0.0 and s <= grid.s_max and zc + pz - z_top < best:
+                zr, inside = grid_rail_z(cm, grid, p, k, q)
                 g = zc + pz - (zr + rf.dz)
                 if inside:
                     g_i = g
@@ -586,8 +590,7 @@ def side_minimum(cm: ti.template(), w: ti.template(), rf: ti.template()):
     if best < BIG:
         # A minimum at an end of the wheel profile or over the last cell of the rail table lies
         # where the profiles were cut off: the real contact is outside them, so there is none.
-        s = (best_q - q_lo) * inv_dq
-        if best_i == 0 or best_i == n - 1 or s < 1.0 or s > s_hi - 1.0:
+        if best_i == 0 or best_i == n - 1 or not over_table_interior(grid, best_q):
             best = BIG
             best_i = 0
     dmin = best
@@ -1013,8 +1016,7 @@ def finish_range_minimum(cm: ti.template(), w: ti.template(), axle: ti.template(
         elif best_i == hi and hi < n - 1:
             edge = 2
     if best < BIG:
-        s = (best_q - grid.q0) * grid.inv_dq
-        if best_i == 0 or best_i == n - 1 or s < 1.0 or s > grid.s_max - 1.0:
+        if best_i == 0 or best_i == n - 1 or not over_table_interior(grid, best_q):
             best = BIG
             best_i = 0
     dmin = best
@@ -1852,7 +1854,6 @@ def side_minimum_window(cm: ti.template(), w: ti.template(), rf: ti.template(), 
     # Margins only for a full scan that sets up a window (at-pose calls from Python pass skin 0).
     full = skin > 0.0 and lo == 0 and hi == n - 1
     floor = (1.0 - WINDOW_BOUND_SHARE) * skin
-    nv = ti.cast(cm.grid[p, k, GRID_N], ti.i32)
     # Margins of the points before the first in-skin point and after the last one. The window's
     # dilation points are inside these sets: they are evaluated every step, but their neighbours
     # outside the window must stay out of contact too, and the overlap regions must close inside.
@@ -1904,7 +1905,7 @@ def side_minimum_window(cm: ti.template(), w: ti.template(), rf: ti.template(), 
                 end = 0
                 z_end = cm.bounds[p, k, BOUND_Z_END_LO]
                 if qt > q_lo:
-                    end = nv - 1
+                    end = ti.cast(grid.s_max, ti.i32)
                     z_end = cm.bounds[p, k, BOUND_Z_END_HI]
                 m1e = (zc + pz - (z_end + rf.dz) - floor) / (2.0 * (1.0 + cm.slope_near[p, k, end]))
                 m = ti.max(m, ti.Vector([m1e, m1e / cm.yaw_sens[p, k, i]]))
@@ -1928,8 +1929,7 @@ def side_minimum_window(cm: ti.template(), w: ti.template(), rf: ti.template(), 
             last = i
             suffix = ti.Vector([BIG, BIG])
     if best < BIG:
-        s = (best_q - q_lo) * grid.inv_dq
-        if best_i == 0 or best_i == n - 1 or s < 1.0 or s > grid.s_max - 1.0:
+        if best_i == 0 or best_i == n - 1 or not over_table_interior(grid, best_q):
             best = BIG
             best_i = 0
     dmin = best
